@@ -1,0 +1,22 @@
+//! Rigid-body simulation on Debian's ODE (double precision): safe RAII
+//! wrappers ([`ode`]) and the robot models built on them.
+//!
+//! # Running episodes in parallel
+//!
+//! Debian's libode is configured without `ODE_EXT_mt_collisions` (see
+//! `dGetConfiguration()`: `ODE ODE_EXT_trimesh ODE_EXT_opcode
+//! ODE_OPC_new_collider ODE_EXT_threading ODE_THR_builtin_impl
+//! ODE_double_precision`): the data collision detection caches lives in one
+//! global set rather than per thread, so two threads must never run
+//! collision detection at the same time. Everything else a world needs
+//! (its bodies, joints and step memory) belongs to that world.
+//!
+//! vbo's choice: one [`ode::World`] per thread, never shared (`World` is
+//! `Send` but not `Sync`), and no collision calls outside a process-wide
+//! lock. The wrappers in this module expose no collision API without that
+//! lock, so episodes of models without contacts run fully in parallel.
+//! `dInitODE2` runs once per process ([`ode::init`], behind a `OnceLock`);
+//! `dCloseODE` is deliberately never called, since a world may still be live
+//! on another thread when `main` returns, and the OS reclaims the global data.
+
+pub mod ode;
