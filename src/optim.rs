@@ -46,7 +46,10 @@ pub enum OptimError {
     #[error("the result violates a constraint by {violation:e} at x = {at:?}")]
     Infeasible { violation: f64, at: Vec<f64> },
     #[error("all {starts} starts failed; the first failure: {first}")]
-    AllStartsFailed { starts: usize, first: Box<OptimError> },
+    AllStartsFailed {
+        starts: usize,
+        first: Box<OptimError>,
+    },
 }
 
 /// Why a successful run stopped (NLopt's positive result codes, plus
@@ -229,8 +232,14 @@ impl Slsqp {
         // SAFETY: `handle` is a live optimizer of dimension n and every slice
         // passed has length n.
         unsafe {
-            check(sys::nlopt_set_lower_bounds(handle.0, self.lower.as_ptr()), &handle)?;
-            check(sys::nlopt_set_upper_bounds(handle.0, self.upper.as_ptr()), &handle)?;
+            check(
+                sys::nlopt_set_lower_bounds(handle.0, self.lower.as_ptr()),
+                &handle,
+            )?;
+            check(
+                sys::nlopt_set_upper_bounds(handle.0, self.upper.as_ptr()),
+                &handle,
+            )?;
             check(sys::nlopt_set_ftol_rel(handle.0, t.ftol_rel), &handle)?;
             check(sys::nlopt_set_ftol_abs(handle.0, t.ftol_abs), &handle)?;
             check(sys::nlopt_set_xtol_rel(handle.0, t.xtol_rel), &handle)?;
@@ -328,15 +337,17 @@ impl Slsqp {
         let mut violation = self.violation(&x);
         let mut scratch = vec![0.0; n];
         for (i, c) in nonlinear.iter_mut().enumerate() {
-            let value = catch_unwind(AssertUnwindSafe(|| c(&x, &mut scratch))).map_err(
-                |payload| OptimError::Panicked {
-                    what: format!("nonlinear constraint {i}"),
-                    message: panic_message(payload.as_ref()),
-                },
-            )?;
+            let value =
+                catch_unwind(AssertUnwindSafe(|| c(&x, &mut scratch))).map_err(|payload| {
+                    OptimError::Panicked {
+                        what: format!("nonlinear constraint {i}"),
+                        message: panic_message(payload.as_ref()),
+                    }
+                })?;
             violation = violation.max(value);
         }
-        let allowed = t.constraint_tol.max(1e-9) * (1.0 + x.iter().fold(0.0_f64, |m, v| m.max(v.abs())));
+        let allowed =
+            t.constraint_tol.max(1e-9) * (1.0 + x.iter().fold(0.0_f64, |m, v| m.max(v.abs())));
         if violation > allowed {
             return Err(OptimError::Infeasible { violation, at: x });
         }

@@ -7,11 +7,25 @@
 /// The one command that installs every native dependency of vbo.
 pub const INSTALL_HINT: &str = "apt-get install libnlopt-dev libode-dev pkg-config";
 
-/// The single line printed when `library` (at least `floor`) is not found.
+/// The single line printed when `library` (at least `floor`) is not found;
+/// `cause` is pkg-config's (long, multi-line) complaint, of which only the
+/// sentence that says what is wrong is kept.
 pub fn missing_library_message(library: &str, floor: &str, cause: &str) -> String {
-    let cause = cause.split_whitespace().collect::<Vec<_>>().join(" ");
+    let flat = cause.split_whitespace().collect::<Vec<_>>().join(" ");
+    let reason = ["Package ", "Requested "]
+        .iter()
+        .filter_map(|start| flat.find(start).map(|i| &flat[i..]))
+        .next()
+        .map(|rest| {
+            rest.split(['.', ';'])
+                .next()
+                .unwrap_or(rest)
+                .trim()
+                .to_owned()
+        })
+        .unwrap_or_else(|| flat.chars().take(120).collect());
     format!(
-        "vbo needs {library} >= {floor} (found with pkg-config), but: {cause}; on Debian run: {INSTALL_HINT}"
+        "vbo needs {library} >= {floor} via pkg-config ({reason}); on Debian run: {INSTALL_HINT}"
     )
 }
 
@@ -24,9 +38,10 @@ pub fn probe_or_exit(library: &str, floor: &str) -> pkg_config::Library {
     {
         Ok(found) => found,
         Err(err) => {
-            let line = missing_library_message(library, floor, &err.to_string());
-            println!("cargo:warning={line}");
-            eprintln!("error: {line}");
+            eprintln!(
+                "error: {}",
+                missing_library_message(library, floor, &err.to_string())
+            );
             std::process::exit(1);
         }
     }
@@ -46,6 +61,24 @@ mod tests {
         assert!(!line.contains('\n'), "one line: {line}");
         assert!(line.contains("nlopt >= 2.7"));
         assert!(line.contains("apt-get install libnlopt-dev libode-dev pkg-config"));
-        assert!(line.contains("Package nlopt was not found"));
+        assert!(line.contains("(Package nlopt was not found in the pkg-config search path)"));
+        let old = missing_library_message(
+            "ode",
+            "0.16",
+            "pkg-config output: Requested 'ode >= 0.16' but version of ODE is 0.13.1\nYou may...",
+        );
+        assert!(old.contains("(Requested 'ode >= 0"), "{old}");
+        assert!(old.len() < 200, "{old}");
+    }
+
+    #[test]
+    fn the_probe_finds_this_machines_nlopt_above_the_floor() {
+        let found = probe_or_exit("nlopt", "2.7");
+        let mut parts = found
+            .version
+            .split('.')
+            .map(|p| p.parse::<u32>().unwrap_or(0));
+        let (major, minor) = (parts.next().unwrap_or(0), parts.next().unwrap_or(0));
+        assert!((major, minor) >= (2, 7), "{}", found.version);
     }
 }

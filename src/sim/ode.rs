@@ -144,7 +144,8 @@ impl World {
 
     /// Adds a body at `position` (its centre of mass), at rest.
     pub fn add_body(&mut self, mass: MassProperties, position: [f64; 3]) -> Result<Body, SimError> {
-        if !(mass.mass > 0.0) || mass.inertia.iter().any(|v| !v.is_finite()) {
+        if !mass.mass.is_finite() || mass.mass <= 0.0 || mass.inertia.iter().any(|v| !v.is_finite())
+        {
             return Err(SimError::Invalid(format!("body mass {mass:?}")));
         }
         // SAFETY: self.raw is a live world.
@@ -157,7 +158,9 @@ impl World {
         // SAFETY: m is a valid dMass; raw is a live body of this world.
         unsafe {
             sys::dMassSetZero(&mut m);
-            sys::dMassSetParameters(&mut m, mass.mass, 0.0, 0.0, 0.0, i11, i22, i33, i12, i13, i23);
+            sys::dMassSetParameters(
+                &mut m, mass.mass, 0.0, 0.0, 0.0, i11, i22, i33, i12, i13, i23,
+            );
             sys::dBodySetMass(raw, &m);
             sys::dBodySetPosition(raw, position[0], position[1], position[2]);
         }
@@ -201,7 +204,7 @@ impl World {
     /// Advances the world by `dt` seconds (`dWorldStep`: the exact big-matrix
     /// LCP solver, first-order semi-implicit Euler in time).
     pub fn step(&mut self, dt: f64) -> Result<(), SimError> {
-        if !(dt > 0.0 && dt.is_finite()) {
+        if !dt.is_finite() || dt <= 0.0 {
             return Err(SimError::Invalid(format!("step size {dt}")));
         }
         // SAFETY: self.raw is a live world.
@@ -242,7 +245,12 @@ impl World {
     pub fn hinge_angle(&self, hinge: Hinge) -> (f64, f64) {
         let raw = self.hinge_raw(hinge);
         // SAFETY: the joint is live.
-        unsafe { (sys::dJointGetHingeAngle(raw), sys::dJointGetHingeAngleRate(raw)) }
+        unsafe {
+            (
+                sys::dJointGetHingeAngle(raw),
+                sys::dJointGetHingeAngleRate(raw),
+            )
+        }
     }
 
     /// Applies `torque` (N m) about the hinge axis for the next step.
@@ -257,7 +265,10 @@ impl World {
     }
 
     fn hinge_raw(&self, hinge: Hinge) -> sys::dJointID {
-        assert_eq!(hinge.world, self.serial, "a hinge handle from another world");
+        assert_eq!(
+            hinge.world, self.serial,
+            "a hinge handle from another world"
+        );
         self.hinges[hinge.index]
     }
 }

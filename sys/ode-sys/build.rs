@@ -10,9 +10,10 @@ fn main() {
         let line = probe::missing_library_message(
             "ode",
             "0.16",
-            &format!("ode.pc declares precision={precision:?}, vbo needs dDOUBLE (Debian's libode-dev)"),
+            &format!(
+                "ode.pc declares precision={precision:?}, vbo needs dDOUBLE (Debian's libode-dev)"
+            ),
         );
-        println!("cargo:warning={line}");
         eprintln!("error: {line}");
         std::process::exit(1);
     }

@@ -50,7 +50,11 @@ extern "C" {
     pub fn nlopt_create(algorithm: nlopt_algorithm, n: c_uint) -> nlopt_opt;
     pub fn nlopt_destroy(opt: nlopt_opt);
     pub fn nlopt_optimize(opt: nlopt_opt, x: *mut c_double, opt_f: *mut c_double) -> nlopt_result;
-    pub fn nlopt_set_min_objective(opt: nlopt_opt, f: nlopt_func, f_data: *mut c_void) -> nlopt_result;
+    pub fn nlopt_set_min_objective(
+        opt: nlopt_opt,
+        f: nlopt_func,
+        f_data: *mut c_void,
+    ) -> nlopt_result;
     pub fn nlopt_get_errmsg(opt: nlopt_opt) -> *const c_char;
     pub fn nlopt_set_lower_bounds(opt: nlopt_opt, lb: *const c_double) -> nlopt_result;
     pub fn nlopt_set_upper_bounds(opt: nlopt_opt, ub: *const c_double) -> nlopt_result;

@@ -1,0 +1,223 @@
+//! The SLSQP wrapper against published optima and its failure paths.
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use vbo::optim::{multistart, OptimError, Slsqp, Tolerances};
+
+fn tight() -> Tolerances {
+    Tolerances {
+        ftol_rel: 0.0,
+        xtol_rel: 1e-12,
+        max_evals: 10_000,
+        ..Tolerances::default()
+    }
+}
+
+/// NLopt's tutorial: minimize √x₂ subject to x₂ ≥ (a x₁ + b)³ for
+/// (a, b) = (2, 0) and (−1, 1); published optimum x = (1/3, 8/27),
+/// f = √(8/27) ≈ 0.544331.
+#[test]
+fn slsqp_reaches_the_nlopt_tutorial_optimum() {
+    let problem = Slsqp::new(vec![f64::NEG_INFINITY, 0.0], vec![f64::INFINITY; 2])
+        .expect("valid bounds")
+        .with_tolerances(tight());
+    let mut objective = |x: &[f64], g: &mut [f64]| {
+        g[0] = 0.0;
+        g[1] = 0.5 / x[1].sqrt();
+        x[1].sqrt()
+    };
+    let cubic = |a: f64, b: f64| {
+        move |x: &[f64], g: &mut [f64]| {
+            let s = a * x[0] + b;
+            g[0] = 3.0 * a * s * s;
+            g[1] = -1.0;
+            s * s * s - x[1]
+        }
+    };
+    let mut c1 = cubic(2.0, 0.0);
+    let mut c2 = cubic(-1.0, 1.0);
+    let m = problem
+        .minimize_constrained(&mut objective, &mut [&mut c1, &mut c2], &[1.234, 5.678])
+        .expect("the tutorial problem solves");
+    assert!((m.x[0] - 1.0 / 3.0).abs() < 1e-6, "x1 = {}", m.x[0]);
+    assert!((m.x[1] - 8.0 / 27.0).abs() < 1e-6, "x2 = {}", m.x[1]);
+    assert!((m.value - 0.544_331).abs() < 1e-6, "f = {}", m.value);
+    assert!((m.value - (8.0_f64 / 27.0).sqrt()).abs() < 1e-6);
+}
+
+/// min (x₁ − 1)² + (x₂ + 1)² has its free minimum at (1, −1), which violates
+/// x₁ ≤ x₂; the constrained minimum is on x₁ = x₂, at (0, 0).
+#[test]
+fn a_linear_constraint_moves_the_minimum_onto_its_boundary() {
+    let problem = Slsqp::new(vec![-3.0; 2], vec![3.0; 2])
+        .and_then(|p| p.with_linear(vec![1.0, -1.0], 0.0))
+        .expect("valid problem")
+        .with_tolerances(tight());
+    let m = problem
+        .minimize(
+            |x, g| {
+                g[0] = 2.0 * (x[0] - 1.0);
+                g[1] = 2.0 * (x[1] + 1.0);
+                (x[0] - 1.0).powi(2) + (x[1] + 1.0).powi(2)
+            },
+            &[-2.0, 2.5],
+        )
+        .expect("solves");
+    assert!(m.x[0] <= m.x[1] + 1e-9, "feasible: {:?}", m.x);
+    assert!((m.x[0] - m.x[1]).abs() < 1e-7, "on the boundary: {:?}", m.x);
+    assert!(m.x[0].abs() < 1e-6 && m.x[1].abs() < 1e-6, "{:?}", m.x);
+    assert!((m.value - 2.0).abs() < 1e-9);
+}
+
+/// f(x) = x²/20 − cos(3x) on [−10, 10] has 9 local minima (near multiples of
+/// 2π/3); its global minimum is at 0 with f = −1.
+fn many_minima(x: &[f64], g: &mut [f64]) -> f64 {
+    g[0] = x[0] / 10.0 + 3.0 * (3.0 * x[0]).sin();
+    x[0] * x[0] / 20.0 - (3.0 * x[0]).cos()
+}
+
+#[test]
+fn the_test_function_has_at_least_five_local_minima() {
+    // Count sign changes of f' from − to + on a fine grid (independent of
+    // the optimizer).
+    let mut g = [0.0];
+    let mut minima = 0;
+    let mut last = {
+        many_minima(&[-10.0], &mut g);
+        g[0]
+    };
+    for i in 1..=200_000 {
+        let x = -10.0 + 20.0 * i as f64 / 200_000.0;
+        many_minima(&[x], &mut g);
+        if last < 0.0 && g[0] >= 0.0 {
+            minima += 1;
+        }
+        last = g[0];
+    }
+    assert!(minima >= 5, "{minima} local minima");
+}
+
+#[test]
+fn multistart_finds_the_global_minimum_for_every_seed_and_repeats_bit_for_bit() {
+    let problem = Slsqp::new(vec![-10.0], vec![10.0]).expect("valid box");
+    for seed in 0..20 {
+        let run = |seed| {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            multistart(&problem, many_minima, &[], 25, &mut rng).expect("some start succeeds")
+        };
+        let first = run(seed);
+        assert!(
+            first.best.x[0].abs() < 1e-5,
+            "seed {seed}: {:?}",
+            first.best
+        );
+        assert!((first.best.value + 1.0).abs() < 1e-9);
+        assert_eq!(first.starts, 25);
+        let again = run(seed);
+        assert_eq!(first.best.x[0].to_bits(), again.best.x[0].to_bits());
+        assert_eq!(first.best.value.to_bits(), again.best.value.to_bits());
+    }
+}
+
+#[test]
+fn a_nan_objective_is_an_error_naming_it() {
+    let problem = Slsqp::new(vec![-1.0], vec![1.0]).expect("valid box");
+    let err = problem
+        .minimize(
+            |x, g| {
+                g[0] = 1.0;
+                if x[0] < 0.2 {
+                    f64::NAN
+                } else {
+                    x[0]
+                }
+            },
+            &[0.5],
+        )
+        .expect_err("NaN must not pass");
+    assert!(
+        matches!(&err, OptimError::NonFinite { what, quantity: "value", .. } if what == "objective"),
+        "{err}"
+    );
+    assert!(err.to_string().contains("non-finite value"));
+}
+
+#[test]
+fn a_nan_gradient_is_an_error() {
+    let problem = Slsqp::new(vec![-1.0], vec![1.0]).expect("valid box");
+    let err = problem
+        .minimize(
+            |x, g| {
+                g[0] = f64::NAN;
+                x[0] * x[0]
+            },
+            &[0.5],
+        )
+        .expect_err("NaN gradient must not pass");
+    assert!(
+        matches!(
+            err,
+            OptimError::NonFinite {
+                quantity: "gradient",
+                ..
+            }
+        ),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_panicking_objective_is_an_error_not_an_abort() {
+    let problem = Slsqp::new(vec![-1.0], vec![1.0]).expect("valid box");
+    let err = problem
+        .minimize(
+            |x, g| {
+                g[0] = 2.0 * x[0];
+                if x[0] < 0.25 {
+                    panic!("model blew up at {}", x[0]);
+                }
+                x[0] * x[0]
+            },
+            &[0.9],
+        )
+        .expect_err("a panic must become an error");
+    match err {
+        OptimError::Panicked { what, message } => {
+            assert_eq!(what, "objective");
+            assert!(message.contains("model blew up"), "{message}");
+        }
+        other => panic!("wrong error: {other}"),
+    }
+}
+
+#[test]
+fn multistart_counts_failed_starts() {
+    let problem = Slsqp::new(vec![-1.0], vec![1.0]).expect("valid box");
+    // Fails (NaN) from any start left of zero; fine to the right.
+    let f = |x: &[f64], g: &mut [f64]| {
+        g[0] = 2.0 * (x[0] - 0.5);
+        if x[0] < 0.0 {
+            f64::NAN
+        } else {
+            (x[0] - 0.5).powi(2)
+        }
+    };
+    let given = vec![vec![-0.5], vec![-0.9], vec![0.9]];
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let result = multistart(&problem, f, &given, 0, &mut rng).expect("one start succeeds");
+    assert_eq!(result.starts, 3);
+    assert_eq!(result.failed, 2);
+    assert!((result.best.x[0] - 0.5).abs() < 1e-6);
+}
+
+#[test]
+fn bad_problems_are_refused() {
+    assert!(matches!(
+        Slsqp::new(vec![1.0], vec![0.0]),
+        Err(OptimError::InvalidProblem(_))
+    ));
+    assert!(Slsqp::new(vec![0.0], vec![1.0, 2.0]).is_err());
+    let p = Slsqp::new(vec![0.0; 2], vec![1.0; 2]).expect("valid");
+    assert!(p.clone().with_linear(vec![1.0], 0.0).is_err());
+    assert!(p.minimize(|_, _| 0.0, &[f64::NAN, 0.0]).is_err());
+}
