@@ -7,7 +7,10 @@
 //! criteria then pick a risk-averse, neutral or risk-seeking policy at
 //! runtime with no new trials.
 
+pub mod journal;
+pub mod objective;
 pub mod optim;
+pub mod scenario;
 pub mod sim;
 pub mod surrogate;
 

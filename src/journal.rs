@@ -1,0 +1,321 @@
+//! The evaluation journal (`evaluations.csv`): one row per trial, appended,
+//! flushed and fsync'd before the next trial starts, so a crash loses at most
+//! the trial that was running.
+//!
+//! Columns (the DESIGN.md contract): `iteration`, `phase`, one column per
+//! policy parameter, `cost`, then any extra columns of the objective. Numbers
+//! are written in Rust's shortest round-trip form, so a resumed run reads
+//! back exactly the values an uninterrupted run holds in memory.
+
+use std::fs::{File, OpenOptions};
+use std::io::{Read, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+
+/// What can go wrong with a journal.
+#[derive(Debug, thiserror::Error)]
+pub enum JournalError {
+    #[error("{path}: {source}")]
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("{path} already exists; pass --resume to continue it, or choose another output")]
+    Exists { path: String },
+    #[error("{path}: the header is {found:?}, but this scenario writes {expected:?}")]
+    Header {
+        path: String,
+        found: Vec<String>,
+        expected: Vec<String>,
+    },
+    #[error("{path}:{line}: {message}")]
+    Row {
+        path: String,
+        line: usize,
+        message: String,
+    },
+    #[error("{path} is in use by another vbo process (lock file {lock})")]
+    Locked { path: String, lock: String },
+}
+
+/// One trial as recorded.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Row {
+    pub iteration: usize,
+    pub phase: String,
+    pub theta: Vec<f64>,
+    pub cost: f64,
+    pub extras: Vec<String>,
+}
+
+/// The column layout of a journal.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Layout {
+    pub parameters: Vec<String>,
+    pub extras: Vec<String>,
+}
+
+impl Layout {
+    pub fn header(&self) -> Vec<String> {
+        let mut h = vec!["iteration".to_owned(), "phase".to_owned()];
+        h.extend(self.parameters.iter().cloned());
+        h.push("cost".to_owned());
+        h.extend(self.extras.iter().cloned());
+        h
+    }
+}
+
+/// A journal's rows as read back, and whether a torn last line was dropped.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Contents {
+    pub rows: Vec<Row>,
+    /// The bytes of an incomplete last line (a crash mid-write), if any.
+    pub torn: Option<String>,
+    /// The length of the file up to the end of the last complete line.
+    pub complete_len: u64,
+}
+
+/// An open journal, appending.
+#[derive(Debug)]
+pub struct Journal {
+    path: PathBuf,
+    file: File,
+    layout: Layout,
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> JournalError + '_ {
+    move |source| JournalError::Io {
+        path: path.display().to_string(),
+        source,
+    }
+}
+
+impl Journal {
+    /// Creates a new journal with its header; refuses to overwrite one.
+    pub fn create(path: &Path, layout: Layout) -> Result<Self, JournalError> {
+        let mut file = OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(path)
+            .map_err(|e| {
+                if e.kind() == std::io::ErrorKind::AlreadyExists {
+                    JournalError::Exists {
+                        path: path.display().to_string(),
+                    }
+                } else {
+                    io(path)(e)
+                }
+            })?;
+        let line = csv_line(&layout.header());
+        file.write_all(line.as_bytes()).map_err(io(path))?;
+        file.sync_all().map_err(io(path))?;
+        Ok(Self {
+            path: path.to_owned(),
+            file,
+            layout,
+        })
+    }
+
+    /// Opens an existing journal to continue it: checks its header against
+    /// `layout`, reads its rows, and cuts off a torn last line (returned in
+    /// [`Contents::torn`] so the caller can warn).
+    pub fn resume(path: &Path, layout: Layout) -> Result<(Self, Contents), JournalError> {
+        let contents = read(path, &layout)?;
+        let mut file = OpenOptions::new()
+            .read(true)
+            .write(true)
+            .open(path)
+            .map_err(io(path))?;
+        if contents.torn.is_some() {
+            file.set_len(contents.complete_len).map_err(io(path))?;
+            file.sync_all().map_err(io(path))?;
+        }
+        file.seek(SeekFrom::End(0)).map_err(io(path))?;
+        Ok((
+            Self {
+                path: path.to_owned(),
+                file,
+                layout,
+            },
+            contents,
+        ))
+    }
+
+    /// Appends one trial and makes it durable (write, flush, fsync) before
+    /// returning.
+    pub fn append(&mut self, row: &Row) -> Result<(), JournalError> {
+        if row.theta.len() != self.layout.parameters.len()
+            || row.extras.len() != self.layout.extras.len()
+        {
+            return Err(JournalError::Row {
+                path: self.path.display().to_string(),
+                line: row.iteration + 1,
+                message: format!(
+                    "a row with {} parameters and {} extras does not fit the layout {:?}",
+                    row.theta.len(),
+                    row.extras.len(),
+                    self.layout.header()
+                ),
+            });
+        }
+        if !row.cost.is_finite() {
+            return Err(JournalError::Row {
+                path: self.path.display().to_string(),
+                line: row.iteration + 1,
+                message: format!("refusing to record a non-finite cost ({})", row.cost),
+            });
+        }
+        let mut fields = vec![row.iteration.to_string(), row.phase.clone()];
+        fields.extend(row.theta.iter().map(|v| v.to_string()));
+        fields.push(row.cost.to_string());
+        fields.extend(row.extras.iter().cloned());
+        let line = csv_line(&fields);
+        let path = self.path.clone();
+        self.file.write_all(line.as_bytes()).map_err(io(&path))?;
+        self.file.flush().map_err(io(&path))?;
+        self.file.sync_data().map_err(io(&path))?;
+        Ok(())
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
+/// One CSV record with a trailing newline (quoting where needed).
+fn csv_line(fields: &[String]) -> String {
+    let quoted: Vec<String> = fields
+        .iter()
+        .map(|f| {
+            if f.contains([',', '"', '\n', '\r']) {
+                format!("\"{}\"", f.replace('"', "\"\""))
+            } else {
+                f.clone()
+            }
+        })
+        .collect();
+    format!("{}\n", quoted.join(","))
+}
+
+/// Reads a journal written with `layout`, validating every row.
+pub fn read(path: &Path, layout: &Layout) -> Result<Contents, JournalError> {
+    let mut bytes = Vec::new();
+    File::open(path)
+        .and_then(|mut f| f.read_to_end(&mut bytes))
+        .map_err(io(path))?;
+    let complete_len = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+    let torn = (complete_len < bytes.len())
+        .then(|| String::from_utf8_lossy(&bytes[complete_len..]).into_owned());
+    let text = std::str::from_utf8(&bytes[..complete_len]).map_err(|e| JournalError::Row {
+        path: path.display().to_string(),
+        line: 0,
+        message: format!("not UTF-8 text: {e}"),
+    })?;
+    let shown = path.display().to_string();
+    let row_err = |line: usize, message: String| JournalError::Row {
+        path: shown.clone(),
+        line,
+        message,
+    };
+
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .from_reader(text.as_bytes());
+    let mut records = reader.records();
+    let expected = layout.header();
+    let header: Vec<String> = match records.next() {
+        Some(r) => r
+            .map_err(|e| row_err(1, e.to_string()))?
+            .iter()
+            .map(|s| s.trim().to_owned())
+            .collect(),
+        None => {
+            return Err(row_err(1, "empty file: no header".to_owned()));
+        }
+    };
+    if header != expected {
+        return Err(JournalError::Header {
+            path: shown.clone(),
+            found: header,
+            expected,
+        });
+    }
+    let d = layout.parameters.len();
+    let mut rows = Vec::new();
+    for (i, record) in records.enumerate() {
+        let line = i + 2;
+        let record = record.map_err(|e| row_err(line, e.to_string()))?;
+        if record.len() != expected.len() {
+            return Err(row_err(
+                line,
+                format!("{} fields, expected {}", record.len(), expected.len()),
+            ));
+        }
+        let number = |j: usize| -> Result<f64, JournalError> {
+            let field = record.get(j).unwrap_or_default().trim();
+            let v: f64 = field.parse().map_err(|_| {
+                row_err(
+                    line,
+                    format!("`{}` = {field:?} is not a number", expected[j]),
+                )
+            })?;
+            if !v.is_finite() {
+                return Err(row_err(
+                    line,
+                    format!("`{}` = {field} is not finite", expected[j]),
+                ));
+            }
+            Ok(v)
+        };
+        let iteration: usize = record
+            .get(0)
+            .unwrap_or_default()
+            .trim()
+            .parse()
+            .map_err(|_| row_err(line, "`iteration` is not a whole number".to_owned()))?;
+        let theta = (2..2 + d).map(number).collect::<Result<Vec<_>, _>>()?;
+        let cost = number(2 + d)?;
+        rows.push(Row {
+            iteration,
+            phase: record.get(1).unwrap_or_default().trim().to_owned(),
+            theta,
+            cost,
+            extras: (3 + d..expected.len())
+                .map(|j| record.get(j).unwrap_or_default().to_owned())
+                .collect(),
+        });
+    }
+    Ok(Contents {
+        rows,
+        torn,
+        complete_len: complete_len as u64,
+    })
+}
+
+/// An exclusive lock on an output folder, held for the life of a run (an OS
+/// file lock: released when the process ends, even by SIGKILL).
+#[derive(Debug)]
+pub struct RunLock {
+    _file: File,
+}
+
+impl RunLock {
+    /// Locks `dir` (creating `dir/.vbo.lock`), or says who holds it.
+    pub fn acquire(dir: &Path) -> Result<Self, JournalError> {
+        let lock = dir.join(".vbo.lock");
+        let file = OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&lock)
+            .map_err(io(&lock))?;
+        match file.try_lock() {
+            Ok(()) => Ok(Self { _file: file }),
+            Err(std::fs::TryLockError::WouldBlock) => Err(JournalError::Locked {
+                path: dir.display().to_string(),
+                lock: lock.display().to_string(),
+            }),
+            Err(std::fs::TryLockError::Error(e)) => Err(io(&lock)(e)),
+        }
+    }
+}

@@ -1,0 +1,340 @@
+//! What a trial runs: the [`Objective`] trait and its kinds.
+//!
+//! An objective takes a policy θ (in original units) and a random stream for
+//! that trial, and returns one noisy cost. The synthetic kinds also know
+//! their true cost mean and standard deviation, which the tests and the
+//! comparison study score selections against.
+
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use serde::Deserialize;
+
+use crate::scenario::Parameter;
+
+/// A trial that produced no cost.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum ObjectiveError {
+    #[error("policy {theta:?} is invalid for {objective}: {reason}")]
+    InvalidPolicy {
+        objective: &'static str,
+        theta: Vec<f64>,
+        reason: String,
+    },
+    #[error("{objective} produced a non-finite cost ({cost}) at {theta:?}")]
+    NonFiniteCost {
+        objective: &'static str,
+        theta: Vec<f64>,
+        cost: f64,
+    },
+    #[error("{objective} failed: {reason}")]
+    Failed {
+        objective: &'static str,
+        reason: String,
+    },
+}
+
+/// One trial's outcome: the cost and any extra columns (after `cost` in the
+/// journal, named by [`Objective::extra_columns`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trial {
+    pub cost: f64,
+    pub extras: Vec<String>,
+}
+
+/// The true cost distribution at a policy, where it is known.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Truth {
+    pub mean: f64,
+    pub std: f64,
+}
+
+/// Something that runs one trial of a policy.
+pub trait Objective: Send + Sync {
+    /// A short name for messages.
+    fn name(&self) -> &'static str;
+
+    /// The domain the objective is defined on, one (low, high) per parameter.
+    fn domain(&self) -> Vec<(f64, f64)>;
+
+    /// Runs one trial of `theta` with the trial's own random stream.
+    fn evaluate(&self, theta: &[f64], rng: &mut ChaCha8Rng) -> Result<Trial, ObjectiveError>;
+
+    /// Names of the columns [`Trial::extras`] fills.
+    fn extra_columns(&self) -> Vec<String> {
+        Vec::new()
+    }
+
+    /// The true mean and standard deviation of the cost, if known in closed
+    /// form.
+    fn truth(&self, _theta: &[f64]) -> Option<Truth> {
+        None
+    }
+}
+
+/// The `[objective]` section of a scenario: which objective and its
+/// settings.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ObjectiveSpec {
+    /// The 1-D cost of Fig. 1 ([`TwoMinima`]).
+    TwoMinima {},
+    /// Hartmann-3 with input-dependent noise ([`Hartmann3`]).
+    Hartmann3 {},
+    /// Branin with three minima of different risk ([`Branin`]).
+    Branin {},
+}
+
+impl ObjectiveSpec {
+    /// Builds the objective.
+    pub fn build(&self) -> Result<Box<dyn Objective>, ObjectiveError> {
+        Ok(match self {
+            ObjectiveSpec::TwoMinima {} => Box::new(TwoMinima),
+            ObjectiveSpec::Hartmann3 {} => Box::new(Hartmann3),
+            ObjectiveSpec::Branin {} => Box::new(Branin),
+        })
+    }
+
+    /// Checks that the scenario's parameters fit this objective: the right
+    /// count, each box inside the objective's domain.
+    pub fn check_parameters(&self, parameters: &[Parameter]) -> Result<(), String> {
+        let objective = self.build().map_err(|e| e.to_string())?;
+        let domain = objective.domain();
+        if domain.len() != parameters.len() {
+            return Err(format!(
+                "{} takes {} parameters, the scenario declares {}",
+                objective.name(),
+                domain.len(),
+                parameters.len()
+            ));
+        }
+        for (p, (lo, hi)) in parameters.iter().zip(&domain) {
+            if p.low < *lo || p.high > *hi {
+                return Err(format!(
+                    "parameter {} = [{}, {}] leaves {}'s domain [{lo}, {hi}]",
+                    p.name,
+                    p.low,
+                    p.high,
+                    objective.name()
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+fn check_domain(objective: &dyn Objective, theta: &[f64]) -> Result<(), ObjectiveError> {
+    let domain = objective.domain();
+    let bad = |reason: String| ObjectiveError::InvalidPolicy {
+        objective: objective.name(),
+        theta: theta.to_vec(),
+        reason,
+    };
+    if theta.len() != domain.len() {
+        return Err(bad(format!("expected {} values", domain.len())));
+    }
+    for (i, (&t, (lo, hi))) in theta.iter().zip(&domain).enumerate() {
+        if !t.is_finite() || t < *lo || t > *hi {
+            return Err(bad(format!("value {i} = {t} is outside [{lo}, {hi}]")));
+        }
+    }
+    Ok(())
+}
+
+/// A Gaussian draw around a known truth.
+fn noisy(
+    objective: &dyn Objective,
+    theta: &[f64],
+    truth: Truth,
+    rng: &mut ChaCha8Rng,
+) -> Result<Trial, ObjectiveError> {
+    let z: f64 = StandardNormal.sample(rng);
+    let cost = truth.mean + truth.std * z;
+    if !cost.is_finite() {
+        return Err(ObjectiveError::NonFiniteCost {
+            objective: objective.name(),
+            theta: theta.to_vec(),
+            cost,
+        });
+    }
+    Ok(Trial {
+        cost,
+        extras: Vec::new(),
+    })
+}
+
+fn sigmoid(x: f64) -> f64 {
+    1.0 / (1.0 + (-x).exp())
+}
+
+/// The 1-D cost of Fig. 1 on [0, 1]: two global minima of equal mean and
+/// different noise.
+///
+/// Mean `m(x) = 1.5 − exp(−(x − 0.25)²/(2·0.08²)) − exp(−(x − 0.75)²/(2·0.08²))`
+/// (minima at x ≈ 0.25 and x ≈ 0.75 with m ≈ 0.5, equal by symmetry);
+/// noise std `s(x) = 0.05 + 0.5·sigmoid((x − 0.5)/0.05)`, so the left minimum
+/// is quiet (s ≈ 0.053) and the right one loud (s ≈ 0.547). A risk-averse
+/// CB (κ > 0) should pick the left basin, a risk-seeking one (κ < 0) the right.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct TwoMinima;
+
+impl TwoMinima {
+    /// The two basins' centres and the boundary between them.
+    pub const LOW_NOISE_MINIMUM: f64 = 0.25;
+    pub const HIGH_NOISE_MINIMUM: f64 = 0.75;
+    pub const BASIN_BOUNDARY: f64 = 0.5;
+
+    fn mean(x: f64) -> f64 {
+        let bump = |c: f64| (-(x - c).powi(2) / (2.0 * 0.08 * 0.08)).exp();
+        1.5 - bump(Self::LOW_NOISE_MINIMUM) - bump(Self::HIGH_NOISE_MINIMUM)
+    }
+
+    fn std(x: f64) -> f64 {
+        0.05 + 0.5 * sigmoid((x - 0.5) / 0.05)
+    }
+}
+
+impl Objective for TwoMinima {
+    fn name(&self) -> &'static str {
+        "two_minima"
+    }
+
+    fn domain(&self) -> Vec<(f64, f64)> {
+        vec![(0.0, 1.0)]
+    }
+
+    fn evaluate(&self, theta: &[f64], rng: &mut ChaCha8Rng) -> Result<Trial, ObjectiveError> {
+        check_domain(self, theta)?;
+        let truth = Truth {
+            mean: Self::mean(theta[0]),
+            std: Self::std(theta[0]),
+        };
+        noisy(self, theta, truth, rng)
+    }
+
+    fn truth(&self, theta: &[f64]) -> Option<Truth> {
+        let x = *theta.first()?;
+        Some(Truth {
+            mean: Self::mean(x),
+            std: Self::std(x),
+        })
+    }
+}
+
+/// Hartmann-3 on [0, 1]³ (Dixon and Szegő's constants; global minimum
+/// −3.86278 at (0.114614, 0.555649, 0.852547)) with noise std
+/// `0.05 + 0.45·sigmoid((0.5 − x₁)/0.1)`: large at the global minimum, small
+/// for x₁ > 0.8, so the risk-averse optimum differs from the risk-neutral one.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Hartmann3;
+
+impl Hartmann3 {
+    const ALPHA: [f64; 4] = [1.0, 1.2, 3.0, 3.2];
+    const A: [[f64; 3]; 4] = [
+        [3.0, 10.0, 30.0],
+        [0.1, 10.0, 35.0],
+        [3.0, 10.0, 30.0],
+        [0.1, 10.0, 35.0],
+    ];
+    const P: [[f64; 3]; 4] = [
+        [0.3689, 0.1170, 0.2673],
+        [0.4699, 0.4387, 0.7470],
+        [0.1091, 0.8732, 0.5547],
+        [0.0381, 0.5743, 0.8828],
+    ];
+
+    /// The noise-free Hartmann-3 function.
+    pub fn mean(x: &[f64]) -> f64 {
+        -(0..4)
+            .map(|i| {
+                let e: f64 = (0..3)
+                    .map(|j| Self::A[i][j] * (x[j] - Self::P[i][j]).powi(2))
+                    .sum();
+                Self::ALPHA[i] * (-e).exp()
+            })
+            .sum::<f64>()
+    }
+
+    pub fn std(x: &[f64]) -> f64 {
+        0.05 + 0.45 * sigmoid((0.5 - x[0]) / 0.1)
+    }
+}
+
+impl Objective for Hartmann3 {
+    fn name(&self) -> &'static str {
+        "hartmann3"
+    }
+
+    fn domain(&self) -> Vec<(f64, f64)> {
+        vec![(0.0, 1.0); 3]
+    }
+
+    fn evaluate(&self, theta: &[f64], rng: &mut ChaCha8Rng) -> Result<Trial, ObjectiveError> {
+        check_domain(self, theta)?;
+        let truth = Truth {
+            mean: Self::mean(theta),
+            std: Self::std(theta),
+        };
+        noisy(self, theta, truth, rng)
+    }
+
+    fn truth(&self, theta: &[f64]) -> Option<Truth> {
+        (theta.len() == 3).then(|| Truth {
+            mean: Self::mean(theta),
+            std: Self::std(theta),
+        })
+    }
+}
+
+/// Branin on [−5, 10] × [0, 15] (three global minima of 0.397887 at
+/// (−π, 12.275), (π, 2.275), (9.42478, 2.475)) with noise std
+/// `0.1 + 2·((x₁ + 5)/15)²`, which grows from left to right, so the three
+/// minima carry std ≈ 0.13, 0.69 and 1.95: equal mean, three risk levels.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Branin;
+
+impl Branin {
+    /// The three global minimizers, left (safest) to right (riskiest).
+    pub const MINIMA: [[f64; 2]; 3] = [
+        [-std::f64::consts::PI, 12.275],
+        [std::f64::consts::PI, 2.275],
+        [9.424_78, 2.475],
+    ];
+
+    pub fn mean(x: &[f64]) -> f64 {
+        use std::f64::consts::PI;
+        let b = 5.1 / (4.0 * PI * PI);
+        let c = 5.0 / PI;
+        let t = 1.0 / (8.0 * PI);
+        (x[1] - b * x[0] * x[0] + c * x[0] - 6.0).powi(2) + 10.0 * (1.0 - t) * x[0].cos() + 10.0
+    }
+
+    pub fn std(x: &[f64]) -> f64 {
+        0.1 + 2.0 * ((x[0] + 5.0) / 15.0).powi(2)
+    }
+}
+
+impl Objective for Branin {
+    fn name(&self) -> &'static str {
+        "branin"
+    }
+
+    fn domain(&self) -> Vec<(f64, f64)> {
+        vec![(-5.0, 10.0), (0.0, 15.0)]
+    }
+
+    fn evaluate(&self, theta: &[f64], rng: &mut ChaCha8Rng) -> Result<Trial, ObjectiveError> {
+        check_domain(self, theta)?;
+        let truth = Truth {
+            mean: Self::mean(theta),
+            std: Self::std(theta),
+        };
+        noisy(self, theta, truth, rng)
+    }
+
+    fn truth(&self, theta: &[f64]) -> Option<Truth> {
+        (theta.len() == 2).then(|| Truth {
+            mean: Self::mean(theta),
+            std: Self::std(theta),
+        })
+    }
+}

@@ -1,0 +1,153 @@
+//! The evaluation journal: durable appends, exact read-back, torn lines,
+//! header checks and the output-folder lock.
+
+use std::io::Write;
+
+use vbo::journal::{read, Journal, JournalError, Layout, Row, RunLock};
+
+fn layout() -> Layout {
+    Layout {
+        parameters: vec!["t1".into(), "t2".into()],
+        extras: vec!["reached".into()],
+    }
+}
+
+fn row(i: usize) -> Row {
+    Row {
+        iteration: i,
+        phase: "random".into(),
+        theta: vec![0.1 * i as f64 + 1.0 / 3.0, std::f64::consts::PI / i as f64],
+        cost: (i as f64).sqrt() * 1e-7,
+        extras: vec![if i.is_multiple_of(2) { "true" } else { "false" }.into()],
+    }
+}
+
+#[test]
+fn rows_read_back_bit_for_bit() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("evaluations.csv");
+    let mut j = Journal::create(&path, layout()).expect("create");
+    for i in 1..=5 {
+        j.append(&row(i)).expect("append");
+    }
+    drop(j);
+    let text = std::fs::read_to_string(&path).expect("read");
+    assert!(
+        text.starts_with("iteration,phase,t1,t2,cost,reached\n"),
+        "{text}"
+    );
+    let back = read(&path, &layout()).expect("read back");
+    assert!(back.torn.is_none());
+    assert_eq!(back.rows.len(), 5);
+    for (i, r) in back.rows.iter().enumerate() {
+        let want = row(i + 1);
+        assert_eq!(r, &want);
+        assert_eq!(r.cost.to_bits(), want.cost.to_bits());
+    }
+}
+
+#[test]
+fn an_existing_journal_is_not_overwritten() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("evaluations.csv");
+    let mut j = Journal::create(&path, layout()).expect("create");
+    j.append(&row(1)).expect("append");
+    drop(j);
+    assert!(matches!(
+        Journal::create(&path, layout()),
+        Err(JournalError::Exists { .. })
+    ));
+    assert_eq!(read(&path, &layout()).expect("intact").rows.len(), 1);
+}
+
+#[test]
+fn a_torn_last_line_is_dropped_and_cut_on_resume() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("evaluations.csv");
+    let mut j = Journal::create(&path, layout()).expect("create");
+    j.append(&row(1)).expect("append");
+    j.append(&row(2)).expect("append");
+    drop(j);
+    let mut f = std::fs::OpenOptions::new()
+        .append(true)
+        .open(&path)
+        .expect("open");
+    f.write_all(b"3,random,0.5,0.2").expect("tear");
+    drop(f);
+    let seen = read(&path, &layout()).expect("reads");
+    assert_eq!(seen.rows.len(), 2);
+    assert_eq!(seen.torn.as_deref(), Some("3,random,0.5,0.2"));
+    let (mut j, contents) = Journal::resume(&path, layout()).expect("resume");
+    assert_eq!(contents.rows.len(), 2);
+    j.append(&row(3)).expect("append");
+    drop(j);
+    let back = read(&path, &layout()).expect("reads");
+    assert!(back.torn.is_none());
+    assert_eq!(back.rows, vec![row(1), row(2), row(3)]);
+}
+
+#[test]
+fn a_bad_row_in_the_middle_is_an_error_with_its_line() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("evaluations.csv");
+    std::fs::write(
+        &path,
+        "iteration,phase,t1,t2,cost,reached\n1,random,0.1,0.2,1.0,true\n2,random,0.1,oops,1.0,true\n3,random,0.1,0.2,1.0,true\n",
+    )
+    .expect("write");
+    let err = read(&path, &layout()).expect_err("bad number");
+    let msg = err.to_string();
+    assert!(msg.contains(":3:") && msg.contains("`t2`"), "{msg}");
+    std::fs::write(
+        &path,
+        "iteration,phase,t1,t2,cost,reached\n1,random,0.1,0.2,NaN,true\n",
+    )
+    .expect("write");
+    assert!(read(&path, &layout())
+        .expect_err("NaN cost")
+        .to_string()
+        .contains("not finite"));
+}
+
+#[test]
+fn a_different_header_is_refused() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("evaluations.csv");
+    std::fs::write(&path, "iteration,phase,t1,cost\n1,random,0.1,1.0\n").expect("write");
+    assert!(matches!(
+        read(&path, &layout()),
+        Err(JournalError::Header { .. })
+    ));
+    assert!(Journal::resume(&path, layout()).is_err());
+}
+
+#[test]
+fn non_finite_costs_are_refused_and_nothing_is_lost() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("evaluations.csv");
+    let mut j = Journal::create(&path, layout()).expect("create");
+    j.append(&row(1)).expect("append");
+    let mut nan = row(2);
+    nan.cost = f64::NAN;
+    let err = j.append(&nan).expect_err("NaN refused");
+    assert!(err.to_string().contains("non-finite cost"), "{err}");
+    nan.cost = f64::INFINITY;
+    assert!(j.append(&nan).is_err());
+    drop(j);
+    assert_eq!(read(&path, &layout()).expect("intact").rows, vec![row(1)]);
+}
+
+#[test]
+fn a_second_run_on_one_folder_is_refused() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let first = RunLock::acquire(dir.path()).expect("first lock");
+    // flock locks are per open file description, so a second open in this
+    // process conflicts just as another process would.
+    let second = RunLock::acquire(dir.path());
+    assert!(
+        matches!(second, Err(JournalError::Locked { .. })),
+        "{second:?}"
+    );
+    drop(first);
+    RunLock::acquire(dir.path()).expect("free again");
+}

@@ -1,0 +1,244 @@
+//! Scenario files: the shipped ones load, and bad ones fail naming the key
+//! and the line, without panicking.
+
+use vbo::scenario::{Scenario, ScenarioError, Selection};
+
+const GOOD: &str = r#"name = "t"
+
+[objective]
+kind = "branin"
+
+[[parameters]]
+name = "a"
+low = -5.0
+high = 10.0
+
+[[parameters]]
+name = "b"
+low = 0.0
+high = 15.0
+
+[[constraints]]
+a = { a = 1.0, b = -1.0 }
+b = 0.0
+
+[surrogate]
+kind = "vhgp"
+
+[[phases]]
+kind = "random"
+count = 5
+
+[[phases]]
+kind = "ei"
+count = 3
+xi = 1.0
+epsilon = 0.2
+
+[report]
+kappas = [1.5, -1.5]
+"#;
+
+#[test]
+fn shipped_scenarios_load() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    let mut n = 0;
+    for entry in std::fs::read_dir(dir).expect("scenarios/ exists") {
+        let path = entry.expect("entry").path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            Scenario::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            n += 1;
+        }
+    }
+    assert!(n >= 4, "{n} scenarios");
+    let fig1 = Scenario::load(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/fig1-synthetic-vbo.toml"),
+    )
+    .expect("loads");
+    assert_eq!(fig1.trials(), 20);
+    assert_eq!(fig1.phases[0].count, 10);
+    assert_eq!(
+        fig1.phases[1].selection,
+        Selection::Ei {
+            xi: 1.0,
+            epsilon: 0.25
+        }
+    );
+    assert_eq!(fig1.kappas, vec![1.5, -1.5]);
+    assert_eq!(fig1.surrogate.restarts, 10);
+    assert_eq!(fig1.acquisition.restarts, 25);
+}
+
+#[test]
+fn a_good_scenario_parses_with_its_constraint() {
+    let s = Scenario::parse(GOOD, "good.toml").expect("valid");
+    assert_eq!(s.constraints.len(), 1);
+    assert_eq!(s.constraints[0].a, vec![1.0, -1.0]);
+    assert!(s.check_policy(&[0.0, 1.0]).is_ok());
+    assert!(s.check_policy(&[2.0, 1.0]).is_err());
+    assert!(s.check_policy(&[-6.0, 1.0]).is_err());
+    assert_eq!(s.phase_of(4).map(|p| p.selection), Some(Selection::Random));
+    assert_eq!(s.phase_of(5).map(|p| p.selection.name()), Some("ei"));
+    assert!(s.phase_of(8).is_none());
+}
+
+/// Replaces `from` by `to` in the good scenario and expects an error whose
+/// text names `key` and, when given, `line`.
+fn bad(from: &str, to: &str, key: &str, line: Option<usize>) {
+    assert!(GOOD.contains(from), "test setup: {from:?}");
+    let text = GOOD.replacen(from, to, 1);
+    let err =
+        Scenario::parse(&text, "bad.toml").expect_err(&format!("{from:?} -> {to:?} must fail"));
+    let msg = err.to_string();
+    assert!(msg.contains(key), "{msg:?} should name {key:?}");
+    if let Some(line) = line {
+        let named = match &err {
+            ScenarioError::Invalid { line: l, .. } => *l == line,
+            ScenarioError::Syntax { message, .. } => message.contains(&format!("line {line}")),
+            ScenarioError::Read { .. } => false,
+        };
+        assert!(named, "{msg:?} should name line {line}");
+    }
+}
+
+#[test]
+fn low_not_below_high() {
+    bad(
+        "low = -5.0\nhigh = 10.0",
+        "low = 10.0\nhigh = 10.0",
+        "parameters[0].low",
+        Some(8),
+    );
+}
+
+#[test]
+fn empty_phases() {
+    let text = GOOD
+        .split("[[phases]]")
+        .next()
+        .map(|head| format!("{head}phases = []\n"))
+        .expect("split");
+    let err = Scenario::parse(&text, "bad.toml").expect_err("no phases");
+    assert!(err.to_string().contains("`phases`"), "{err}");
+}
+
+#[test]
+fn unknown_parameter_in_a_constraint() {
+    bad(
+        "a = { a = 1.0, b = -1.0 }",
+        "a = { a = 1.0, c = -1.0 }",
+        "constraints[0].a.c",
+        Some(17),
+    );
+}
+
+#[test]
+fn infeasible_constraints() {
+    bad(
+        "b = 0.0\n\n[surrogate]",
+        "b = -100.0\n\n[surrogate]",
+        "constraints[0]",
+        Some(18),
+    );
+}
+
+#[test]
+fn negative_counts() {
+    bad("count = 5", "count = -5", "phases[0].count", Some(25));
+}
+
+#[test]
+fn unknown_keys_anywhere() {
+    bad(
+        "[surrogate]\nkind = \"vhgp\"",
+        "[surrogate]\nkind = \"vhgp\"\nrestart = 3",
+        "restart",
+        Some(22),
+    );
+    bad(
+        "name = \"a\"\nlow",
+        "name = \"a\"\nlo = 1.0\nlow",
+        "lo",
+        Some(8),
+    );
+    bad("name = \"t\"", "name = \"t\"\nseeds = 3", "seeds", Some(2));
+    bad(
+        "kind = \"branin\"",
+        "kind = \"branin\"\nscale = 2",
+        "scale",
+        None,
+    );
+}
+
+#[test]
+fn unknown_kinds() {
+    bad("kind = \"vhgp\"", "kind = \"vhgpp\"", "vhgpp", Some(21));
+    bad("kind = \"ei\"", "kind = \"eii\"", "eii", None);
+    bad(
+        "kind = \"branin\"",
+        "kind = \"brainin\"",
+        "brainin",
+        Some(4),
+    );
+}
+
+#[test]
+fn epsilon_outside_zero_one() {
+    bad(
+        "epsilon = 0.2",
+        "epsilon = 1.2",
+        "phases[1].epsilon",
+        Some(31),
+    );
+}
+
+#[test]
+fn wrong_parameter_count_for_the_objective() {
+    let text = GOOD.replacen("kind = \"branin\"", "kind = \"hartmann3\"", 1);
+    let err = Scenario::parse(&text, "bad.toml").expect_err("hartmann3 takes 3");
+    assert!(err.to_string().contains("`objective`"), "{err}");
+    assert!(err.to_string().contains("takes 3 parameters"), "{err}");
+}
+
+#[test]
+fn box_outside_the_objective_domain() {
+    bad("low = -5.0", "low = -50.0", "`objective`", Some(3));
+}
+
+#[test]
+fn duplicate_and_reserved_names() {
+    bad(
+        "name = \"b\"",
+        "name = \"a\"",
+        "parameters[1].name",
+        Some(12),
+    );
+    bad("name = \"b\"", "name = \"cost\"", "reserved", None);
+}
+
+#[test]
+fn first_phase_must_be_random() {
+    bad(
+        "kind = \"random\"\ncount = 5",
+        "kind = \"cb\"\nkappa = 1.0\ncount = 5",
+        "phases[0].kind",
+        None,
+    );
+}
+
+#[test]
+fn wrong_types_name_the_line() {
+    bad("xi = 1.0", "xi = \"big\"", "xi", Some(30));
+    bad(
+        "kappas = [1.5, -1.5]",
+        "kappas = [1.5, \"x\"]",
+        "kappas",
+        Some(34),
+    );
+}
+
+#[test]
+fn a_missing_file_is_an_error() {
+    let err = Scenario::load(std::path::Path::new("/nonexistent/s.toml")).expect_err("missing");
+    assert!(err.to_string().contains("/nonexistent/s.toml"));
+}
