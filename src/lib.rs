@@ -7,9 +7,16 @@
 //! criteria then pick a risk-averse, neutral or risk-seeking policy at
 //! runtime with no new trials.
 
+pub mod dataset;
+pub mod fit;
+pub mod gp;
+pub mod kernel;
+pub mod model;
 pub mod optim;
+pub mod prior;
 pub mod sim;
 pub mod surrogate;
+pub mod vhgp;
 
 /// Versions of the native libraries, for `vbo --version`.
 pub mod build_info {

@@ -1,0 +1,206 @@
+//! Tables of policies read from CSV (the training data of `vbo fit`, the
+//! query points of `vbo predict`) and the prediction table `vbo predict`
+//! writes (DESIGN.md: the parameters, `mean`, `var`, `std`, `latent_mean`,
+//! `latent_var`, `noise_log_mean`, `noise_log_var`).
+//!
+//! Columns are found by name in the header, so an evaluation CSV
+//! (`iteration`, `phase`, parameters, `cost`, …) is read as it is. Every
+//! refusal names the file, the line and the column.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use crate::model::OriginalPrediction;
+
+/// The name of the cost column.
+pub const COST: &str = "cost";
+
+/// The prediction columns after the parameters.
+pub const PREDICTION_COLUMNS: [&str; 7] = [
+    "mean",
+    "var",
+    "std",
+    "latent_mean",
+    "latent_var",
+    "noise_log_mean",
+    "noise_log_var",
+];
+
+/// Why a table could not be read or written.
+#[derive(Debug, thiserror::Error)]
+pub enum DatasetError {
+    #[error("{path}: {source}")]
+    Csv { path: PathBuf, source: csv::Error },
+    #[error("{path}: no column named {column:?} (the header has: {header})")]
+    MissingColumn {
+        path: PathBuf,
+        column: String,
+        header: String,
+    },
+    #[error("parameter {0:?} is named twice")]
+    RepeatedParameter(String),
+    #[error("{path}, line {line}: {got} fields, but the header has {expected}")]
+    Ragged {
+        path: PathBuf,
+        line: u64,
+        got: usize,
+        expected: usize,
+    },
+    #[error("{path}, line {line}, column {column:?}: {text:?} is not a number")]
+    NotANumber {
+        path: PathBuf,
+        line: u64,
+        column: String,
+        text: String,
+    },
+    #[error("{path}, line {line}, column {column:?}: {value} is not finite")]
+    NonFinite {
+        path: PathBuf,
+        line: u64,
+        column: String,
+        value: f64,
+    },
+    #[error("{path}: {rows} data rows; fitting needs at least 2")]
+    TooFew { path: PathBuf, rows: usize },
+    #[error("writing predictions: {0}")]
+    Write(#[from] csv::Error),
+    #[error("writing predictions: {0}")]
+    Io(#[from] std::io::Error),
+}
+
+/// Trials read for fitting: one row per trial.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trials {
+    /// N×D parameter values in original units.
+    pub x: Vec<Vec<f64>>,
+    /// N costs.
+    pub y: Vec<f64>,
+}
+
+/// Reads the columns `params` and `cost` of a CSV with a header row; at
+/// least 2 rows, all finite.
+pub fn read_trials(path: &Path, params: &[String]) -> Result<Trials, DatasetError> {
+    let mut columns: Vec<String> = params.to_vec();
+    columns.push(COST.to_owned());
+    let rows = read_columns(path, &columns)?;
+    if rows.len() < 2 {
+        return Err(DatasetError::TooFew {
+            path: path.to_owned(),
+            rows: rows.len(),
+        });
+    }
+    let (x, y) = rows
+        .into_iter()
+        .map(|mut r| {
+            let cost = r.pop().unwrap_or(f64::NAN);
+            (r, cost)
+        })
+        .unzip();
+    Ok(Trials { x, y })
+}
+
+/// Reads the columns `params` of a CSV with a header row: the points at
+/// which to predict.
+pub fn read_points(path: &Path, params: &[String]) -> Result<Vec<Vec<f64>>, DatasetError> {
+    read_columns(path, params)
+}
+
+/// Writes the header and one row per point: the parameters, then
+/// [`PREDICTION_COLUMNS`].
+pub fn write_predictions<W: Write>(
+    out: W,
+    params: &[String],
+    points: &[Vec<f64>],
+    predictions: &[OriginalPrediction],
+) -> Result<(), DatasetError> {
+    let mut w = csv::Writer::from_writer(out);
+    w.write_record(params.iter().map(String::as_str).chain(PREDICTION_COLUMNS))?;
+    for (point, p) in points.iter().zip(predictions) {
+        let values = [
+            p.mean,
+            p.var,
+            p.std,
+            p.latent_mean,
+            p.latent_var,
+            p.noise_log_mean,
+            p.noise_log_var,
+        ];
+        w.write_record(point.iter().chain(&values).map(|v| v.to_string()))?;
+    }
+    w.flush()?;
+    Ok(())
+}
+
+fn read_columns(path: &Path, columns: &[String]) -> Result<Vec<Vec<f64>>, DatasetError> {
+    let csv_error = |source| DatasetError::Csv {
+        path: path.to_owned(),
+        source,
+    };
+    for (i, c) in columns.iter().enumerate() {
+        if columns[..i].contains(c) {
+            return Err(DatasetError::RepeatedParameter(c.clone()));
+        }
+    }
+    let mut reader = csv::ReaderBuilder::new()
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .from_path(path)
+        .map_err(csv_error)?;
+    let header: Vec<String> = reader
+        .headers()
+        .map_err(csv_error)?
+        .iter()
+        .map(str::to_owned)
+        .collect();
+    let indices = columns
+        .iter()
+        .map(|c| {
+            header
+                .iter()
+                .position(|h| h == c)
+                .ok_or_else(|| DatasetError::MissingColumn {
+                    path: path.to_owned(),
+                    column: c.clone(),
+                    header: header.join(", "),
+                })
+        })
+        .collect::<Result<Vec<usize>, _>>()?;
+    let mut rows = Vec::new();
+    for record in reader.records() {
+        let record = record.map_err(csv_error)?;
+        let line = record.position().map_or(0, |p| p.line());
+        if record.len() != header.len() {
+            return Err(DatasetError::Ragged {
+                path: path.to_owned(),
+                line,
+                got: record.len(),
+                expected: header.len(),
+            });
+        }
+        let row = indices
+            .iter()
+            .zip(columns)
+            .map(|(&i, column)| {
+                let text = &record[i];
+                let value: f64 = text.parse().map_err(|_| DatasetError::NotANumber {
+                    path: path.to_owned(),
+                    line,
+                    column: column.clone(),
+                    text: text.to_owned(),
+                })?;
+                if value.is_finite() {
+                    Ok(value)
+                } else {
+                    Err(DatasetError::NonFinite {
+                        path: path.to_owned(),
+                        line,
+                        column: column.clone(),
+                        value,
+                    })
+                }
+            })
+            .collect::<Result<Vec<f64>, _>>()?;
+        rows.push(row);
+    }
+    Ok(rows)
+}

@@ -1,0 +1,178 @@
+//! What the GP and the VHGP share when they maximize their evidence: the
+//! settings, the validation of model-space training data, and the restart
+//! driver (SLSQP from every start through `optim::multistart`, section III.C).
+//!
+//! A factorization that fails even with the largest jitter is a rejected
+//! step, not a failed fit: the objective returns [`PENALTY`] with a zero
+//! gradient, SLSQP backs off, and only a best point that is itself rejected
+//! fails the fit.
+
+use rand::Rng;
+
+use crate::optim::{self, Multistart, OptimError, Slsqp, Tolerances};
+use crate::prior::Priors;
+
+/// The value of −F̂ reported for a point whose matrices could not be
+/// factorized: finite (so SLSQP backs off instead of aborting) and far above
+/// any real value.
+pub const PENALTY: f64 = 1e12;
+
+/// The smallest jitter added to the diagonals of the training covariances;
+/// a failed Cholesky retries with ten times more, up to [`MAX_JITTER`].
+pub const BASE_JITTER: f64 = 1e-8;
+/// The largest jitter tried before a point is rejected.
+pub const MAX_JITTER: f64 = 1e-2;
+
+/// `ln 2π`.
+pub(crate) const LN_2PI: f64 = 1.837_877_066_409_345_3;
+
+/// `BASE_JITTER, 10 BASE_JITTER, …, MAX_JITTER`: the escalation sequence.
+pub fn jitters() -> impl Iterator<Item = f64> {
+    std::iter::successors(Some(BASE_JITTER), |j| Some(j * 10.0))
+        .take_while(|j| *j <= MAX_JITTER * 1.000_001)
+}
+
+/// How to fit a surrogate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FitSettings {
+    /// Random restarts (the paper: 10); the VHGP adds one start from a
+    /// homoscedastic GP's solution.
+    pub restarts: usize,
+    /// The hyperpriors of eq. 18, or none.
+    pub priors: Priors,
+    /// Stop one SLSQP run when an iteration changes the evidence by less
+    /// than this (absolute, in nats): the optimum of F is flat in many
+    /// directions of log Λ, so the change in F is the criterion that works.
+    pub ftol_abs: f64,
+    /// The cap on objective evaluations per start.
+    pub max_evals: u32,
+}
+
+impl Default for FitSettings {
+    fn default() -> Self {
+        Self {
+            restarts: 10,
+            priors: Priors::default(),
+            ftol_abs: 1e-6,
+            max_evals: 1500,
+        }
+    }
+}
+
+/// The log evidence (the GP's log marginal likelihood or the VHGP's bound
+/// F) at one hyperparameter vector, and its gradient there.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Evidence {
+    pub value: f64,
+    pub gradient: Vec<f64>,
+    /// The jitter the factorization used.
+    pub jitter: f64,
+}
+
+/// Training data that cannot be fitted.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DataError {
+    #[error("need at least 2 training points, got {0}")]
+    TooFew(usize),
+    #[error("{inputs} input rows but {costs} costs")]
+    LengthMismatch { inputs: usize, costs: usize },
+    #[error("input row {row} has {got} values, expected {expected}")]
+    Ragged {
+        row: usize,
+        got: usize,
+        expected: usize,
+    },
+    #[error("input rows have no values (zero parameters)")]
+    NoParameters,
+    #[error("input row {row}, parameter {column}: {value} is not finite")]
+    NonFiniteInput {
+        row: usize,
+        column: usize,
+        value: f64,
+    },
+    #[error("cost of row {row} is {value}: every cost must be finite")]
+    NonFiniteCost { row: usize, value: f64 },
+}
+
+/// Checks the shape and finiteness of `x` (N×D) and `y` (N); returns D.
+/// Rows are numbered from 0.
+pub fn validate(x: &[Vec<f64>], y: &[f64]) -> Result<usize, DataError> {
+    if x.len() != y.len() {
+        return Err(DataError::LengthMismatch {
+            inputs: x.len(),
+            costs: y.len(),
+        });
+    }
+    if x.len() < 2 {
+        return Err(DataError::TooFew(x.len()));
+    }
+    let dim = x[0].len();
+    if dim == 0 {
+        return Err(DataError::NoParameters);
+    }
+    for (row, xi) in x.iter().enumerate() {
+        if xi.len() != dim {
+            return Err(DataError::Ragged {
+                row,
+                got: xi.len(),
+                expected: dim,
+            });
+        }
+        if let Some((column, &value)) = xi.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(DataError::NonFiniteInput { row, column, value });
+        }
+    }
+    if let Some((row, &value)) = y.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        return Err(DataError::NonFiniteCost { row, value });
+    }
+    Ok(dim)
+}
+
+/// Maximizes `objective` (which returns the log evidence and writes its
+/// gradient, or `None` for a rejected point) on the box from every start.
+/// The starts are all given, so `rng` is not drawn from here.
+pub(crate) fn maximize<F, R>(
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    starts: &[Vec<f64>],
+    settings: &FitSettings,
+    rng: &mut R,
+    mut objective: F,
+) -> Result<Multistart, OptimError>
+where
+    F: FnMut(&[f64], &mut [f64]) -> Option<f64>,
+    R: Rng + ?Sized,
+{
+    let problem = Slsqp::new(lower, upper)?.with_tolerances(Tolerances {
+        ftol_rel: 0.0,
+        ftol_abs: settings.ftol_abs,
+        xtol_rel: 0.0,
+        xtol_abs: 0.0,
+        max_evals: settings.max_evals,
+        constraint_tol: 1e-8,
+    });
+    optim::multistart(
+        &problem,
+        |p, g| match objective(p, g) {
+            Some(value) => {
+                g.iter_mut().for_each(|gi| *gi = -*gi);
+                -value
+            }
+            None => {
+                g.fill(0.0);
+                PENALTY
+            }
+        },
+        starts,
+        0,
+        rng,
+    )
+}
+
+/// A uniform draw in `[lo, hi]` for each pair of `ranges`.
+pub(crate) fn uniform_in<R: Rng + ?Sized>(ranges: &[(f64, f64)], rng: &mut R) -> Vec<f64> {
+    ranges
+        .iter()
+        .map(|&(lo, hi)| lo + (hi - lo) * rng.gen::<f64>())
+        .collect()
+}

@@ -1,0 +1,613 @@
+//! The fitted model in the user's units, and its file `model.json`.
+//!
+//! The surrogates work in model space: inputs scaled to the unit box by the
+//! parameter bounds (`z = (θ − offset) / scale`, offset = lower bound, scale
+//! = upper − lower) and costs standardized (`y_model = (y − mean) / std`, the
+//! sample mean and standard deviation; a constant cost uses std = 1). That
+//! makes the default hyperpriors (eq. 18) and the clamped boxes meaningful
+//! for any problem. This type converts both ways, so the user only ever sees
+//! original units, while the acquisition scores in model space through
+//! [`Model::surrogate`].
+//!
+//! `model.json` holds everything needed to recompute every prediction (see
+//! DESIGN.md): the data in original units, both transforms, the model-space
+//! hyperparameters, Λ, the jitter, the priors, F and F̂, and the version.
+
+use std::path::{Path, PathBuf};
+
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::fit::{self, DataError, FitSettings};
+use crate::gp::{Gp, GpError};
+use crate::kernel::SquaredExponential;
+use crate::prior::Priors;
+use crate::surrogate::Surrogate;
+use crate::vhgp::{Vhgp, VhgpError};
+
+/// Which surrogate a model uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SurrogateKind {
+    /// The variational heteroscedastic GP (VBO).
+    Vhgp,
+    /// The homoscedastic GP (standard BO).
+    Gp,
+}
+
+impl std::str::FromStr for SurrogateKind {
+    type Err = ModelError;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "vhgp" => Ok(Self::Vhgp),
+            "gp" => Ok(Self::Gp),
+            other => Err(ModelError::UnknownSurrogate(other.to_owned())),
+        }
+    }
+}
+
+/// A linear inequality on the policy parameters in original units,
+/// `a·θ ≤ b` (e.g. the ordering `θ_left − θ_right ≤ 0`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LinearConstraint {
+    pub a: Vec<f64>,
+    pub b: f64,
+}
+
+impl LinearConstraint {
+    /// The same constraint on z: `a·(offset + scale∘z) ≤ b` is
+    /// `(a∘scale)·z ≤ b − a·offset`.
+    pub fn to_model_space(&self, t: &InputTransform) -> LinearConstraint {
+        LinearConstraint {
+            a: self.a.iter().zip(&t.scale).map(|(a, s)| a * s).collect(),
+            b: self.b
+                - self
+                    .a
+                    .iter()
+                    .zip(&t.offset)
+                    .map(|(a, o)| a * o)
+                    .sum::<f64>(),
+        }
+    }
+}
+
+/// `z = (θ − offset) / scale`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct InputTransform {
+    pub offset: Vec<f64>,
+    pub scale: Vec<f64>,
+}
+
+/// `y_model = (y − mean) / std`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct OutputTransform {
+    pub mean: f64,
+    pub std: f64,
+}
+
+/// A prediction in original cost units (the columns of `vbo predict`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OriginalPrediction {
+    /// E[Ĵ*].
+    pub mean: f64,
+    /// V[Ĵ*] = c*² + exp(μ* + σ*²/2): model uncertainty plus the noise.
+    pub var: f64,
+    /// √V[Ĵ*].
+    pub std: f64,
+    /// a*.
+    pub latent_mean: f64,
+    /// c*².
+    pub latent_var: f64,
+    /// μ*: the mean of the log noise variance, in original cost units
+    /// (μ*_model + 2 log std_y).
+    pub noise_log_mean: f64,
+    /// σ*²: the variance of the log noise variance (unit-free).
+    pub noise_log_var: f64,
+}
+
+/// Why a model could not be fitted, loaded or saved.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    #[error("unknown surrogate {0:?}: expected \"vhgp\" or \"gp\"")]
+    UnknownSurrogate(String),
+    #[error("bad training data: {0}")]
+    Data(#[from] DataError),
+    #[error("{names} parameter names for {dim} parameter columns")]
+    NameCount { names: usize, dim: usize },
+    #[error("parameter name {0:?} is empty or repeated")]
+    BadName(String),
+    #[error("{bounds} bounds for {dim} parameters")]
+    BoundCount { bounds: usize, dim: usize },
+    #[error("bounds of parameter {name:?}: [{lower}, {upper}] must be finite with lower < upper")]
+    Bounds {
+        name: String,
+        lower: f64,
+        upper: f64,
+    },
+    #[error("constraint {index}: needs {dim} finite coefficients and a finite bound")]
+    Constraint { index: usize, dim: usize },
+    #[error("VHGP: {0}")]
+    Vhgp(#[from] VhgpError),
+    #[error("GP: {0}")]
+    Gp(#[from] GpError),
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}: not a valid model file: {source}")]
+    Json {
+        path: PathBuf,
+        source: serde_json::Error,
+    },
+    #[error("cannot write the model as JSON: {0}")]
+    Serialize(serde_json::Error),
+    #[error("inconsistent model file: {0}")]
+    Inconsistent(String),
+}
+
+/// The fitted surrogate.
+#[derive(Debug, Clone)]
+enum Fitted {
+    Vhgp(Vhgp),
+    Gp(Gp),
+}
+
+/// A fitted model: the data, the transforms and the surrogate.
+#[derive(Debug, Clone)]
+pub struct Model {
+    parameters: Vec<String>,
+    bounds: Vec<(f64, f64)>,
+    constraints: Vec<LinearConstraint>,
+    x: Vec<Vec<f64>>,
+    y: Vec<f64>,
+    input: InputTransform,
+    output: OutputTransform,
+    fitted: Fitted,
+}
+
+/// A kernel as saved: natural values in model space.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct KernelFile {
+    variance: f64,
+    lengthscales: Vec<f64>,
+}
+
+impl From<&SquaredExponential> for KernelFile {
+    fn from(k: &SquaredExponential) -> Self {
+        Self {
+            variance: k.variance(),
+            lengthscales: k.lengthscales().to_vec(),
+        }
+    }
+}
+
+/// `model.json`, field for field (DESIGN.md).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct ModelFile {
+    surrogate: SurrogateKind,
+    parameters: Vec<String>,
+    bounds: Vec<(f64, f64)>,
+    constraints: Vec<LinearConstraint>,
+    x: Vec<Vec<f64>>,
+    y: Vec<f64>,
+    input_transform: InputTransform,
+    output_transform: OutputTransform,
+    kf: KernelFile,
+    kg: Option<KernelFile>,
+    mu0: Option<f64>,
+    noise_variance: Option<f64>,
+    lambda: Option<Vec<f64>>,
+    jitter: f64,
+    priors: Priors,
+    /// F of eq. 7 (the GP: its log marginal likelihood), no priors.
+    bound: f64,
+    /// F̂ of eq. 18.
+    bound_with_priors: f64,
+    version: String,
+}
+
+impl Model {
+    /// Fits a surrogate of `kind` to the trials `x` (N×D, original units)
+    /// with costs `y`, for parameters named `parameters` inside `bounds`
+    /// (which define the unit box of model space).
+    #[allow(clippy::too_many_arguments)]
+    pub fn fit<R: Rng + ?Sized>(
+        kind: SurrogateKind,
+        parameters: Vec<String>,
+        bounds: &[(f64, f64)],
+        constraints: Vec<LinearConstraint>,
+        x: &[Vec<f64>],
+        y: &[f64],
+        settings: &FitSettings,
+        rng: &mut R,
+    ) -> Result<Model, ModelError> {
+        let dim = fit::validate(x, y)?;
+        check_space(&parameters, bounds, &constraints, dim)?;
+        let input = InputTransform {
+            offset: bounds.iter().map(|b| b.0).collect(),
+            scale: bounds.iter().map(|b| b.1 - b.0).collect(),
+        };
+        let output = standardization(y);
+        let z: Vec<Vec<f64>> = x.iter().map(|t| to_unit(&input, t)).collect();
+        let y_model: Vec<f64> = y.iter().map(|v| (v - output.mean) / output.std).collect();
+        let fitted = match kind {
+            SurrogateKind::Vhgp => Fitted::Vhgp(Vhgp::fit(&z, &y_model, settings, rng)?),
+            SurrogateKind::Gp => Fitted::Gp(Gp::fit(&z, &y_model, settings, rng)?),
+        };
+        Ok(Model {
+            parameters,
+            bounds: bounds.to_vec(),
+            constraints,
+            x: x.to_vec(),
+            y: y.to_vec(),
+            input,
+            output,
+            fitted,
+        })
+    }
+
+    pub fn kind(&self) -> SurrogateKind {
+        match self.fitted {
+            Fitted::Vhgp(_) => SurrogateKind::Vhgp,
+            Fitted::Gp(_) => SurrogateKind::Gp,
+        }
+    }
+
+    /// The model-space surrogate, for the acquisition.
+    pub fn surrogate(&self) -> &dyn Surrogate {
+        match &self.fitted {
+            Fitted::Vhgp(v) => v,
+            Fitted::Gp(g) => g,
+        }
+    }
+
+    /// The VHGP, if that is the surrogate.
+    pub fn vhgp(&self) -> Option<&Vhgp> {
+        match &self.fitted {
+            Fitted::Vhgp(v) => Some(v),
+            Fitted::Gp(_) => None,
+        }
+    }
+
+    /// The GP, if that is the surrogate.
+    pub fn gp(&self) -> Option<&Gp> {
+        match &self.fitted {
+            Fitted::Vhgp(_) => None,
+            Fitted::Gp(g) => Some(g),
+        }
+    }
+
+    pub fn parameters(&self) -> &[String] {
+        &self.parameters
+    }
+
+    pub fn bounds(&self) -> &[(f64, f64)] {
+        &self.bounds
+    }
+
+    /// The constraints in original units.
+    pub fn constraints(&self) -> &[LinearConstraint] {
+        &self.constraints
+    }
+
+    /// The constraints on z.
+    pub fn constraints_in_model_space(&self) -> Vec<LinearConstraint> {
+        self.constraints
+            .iter()
+            .map(|c| c.to_model_space(&self.input))
+            .collect()
+    }
+
+    /// The trials in original units.
+    pub fn x(&self) -> &[Vec<f64>] {
+        &self.x
+    }
+
+    /// The costs in original units.
+    pub fn y(&self) -> &[f64] {
+        &self.y
+    }
+
+    pub fn input_transform(&self) -> &InputTransform {
+        &self.input
+    }
+
+    pub fn output_transform(&self) -> OutputTransform {
+        self.output
+    }
+
+    /// θ → z.
+    pub fn to_model_space(&self, theta: &[f64]) -> Vec<f64> {
+        to_unit(&self.input, theta)
+    }
+
+    /// z → θ.
+    pub fn from_model_space(&self, z: &[f64]) -> Vec<f64> {
+        z.iter()
+            .zip(self.input.offset.iter().zip(&self.input.scale))
+            .map(|(z, (o, s))| o + s * z)
+            .collect()
+    }
+
+    /// A model-space cost back in original units.
+    pub fn cost_from_model_space(&self, y_model: f64) -> f64 {
+        self.output.mean + self.output.std * y_model
+    }
+
+    /// The predictive cost distribution at θ (original units).
+    pub fn predict(&self, theta: &[f64]) -> OriginalPrediction {
+        let p = self.surrogate().predict(&self.to_model_space(theta));
+        let s2 = self.output.std * self.output.std;
+        let var = s2 * p.variance();
+        OriginalPrediction {
+            mean: self.cost_from_model_space(p.latent_mean),
+            var,
+            std: var.sqrt(),
+            latent_mean: self.cost_from_model_space(p.latent_mean),
+            latent_var: s2 * p.latent_var,
+            noise_log_mean: p.noise_log_mean + 2.0 * self.output.std.ln(),
+            noise_log_var: p.noise_log_var,
+        }
+    }
+
+    /// `model.json` as text (pretty, newline-terminated).
+    pub fn to_json(&self) -> Result<String, ModelError> {
+        let (kf, kg, mu0, noise_variance, lambda, jitter, priors, bound, bound_with_priors) =
+            match &self.fitted {
+                Fitted::Vhgp(v) => (
+                    KernelFile::from(v.kf()),
+                    Some(KernelFile::from(v.kg())),
+                    Some(v.mu0()),
+                    None,
+                    Some(v.lambda().to_vec()),
+                    v.jitter(),
+                    *v.priors(),
+                    v.bound(),
+                    v.bound_with_priors(),
+                ),
+                Fitted::Gp(g) => (
+                    KernelFile::from(g.kernel()),
+                    None,
+                    None,
+                    Some(g.noise_variance()),
+                    None,
+                    g.jitter(),
+                    *g.priors(),
+                    g.evidence(),
+                    g.evidence_with_priors(),
+                ),
+            };
+        let file = ModelFile {
+            surrogate: self.kind(),
+            parameters: self.parameters.clone(),
+            bounds: self.bounds.clone(),
+            constraints: self.constraints.clone(),
+            x: self.x.clone(),
+            y: self.y.clone(),
+            input_transform: self.input.clone(),
+            output_transform: self.output,
+            kf,
+            kg,
+            mu0,
+            noise_variance,
+            lambda,
+            jitter,
+            priors,
+            bound,
+            bound_with_priors,
+            version: crate::build_info::VBO.to_owned(),
+        };
+        let mut text = serde_json::to_string_pretty(&file).map_err(ModelError::Serialize)?;
+        text.push('\n');
+        Ok(text)
+    }
+
+    /// Rebuilds a model from `model.json` text; the surrogate is
+    /// reconstructed from the saved hyperparameters, Λ and jitter (no fit).
+    pub fn from_json(text: &str) -> Result<Model, ModelError> {
+        let file: ModelFile = serde_json::from_str(text).map_err(|source| ModelError::Json {
+            path: PathBuf::from("<text>"),
+            source,
+        })?;
+        Self::from_file(file)
+    }
+
+    /// Writes `model.json`.
+    pub fn save(&self, path: &Path) -> Result<(), ModelError> {
+        std::fs::write(path, self.to_json()?).map_err(|source| ModelError::Io {
+            path: path.to_owned(),
+            source,
+        })
+    }
+
+    /// Reads `model.json`.
+    pub fn load(path: &Path) -> Result<Model, ModelError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
+            path: path.to_owned(),
+            source,
+        })?;
+        let file: ModelFile = serde_json::from_str(&text).map_err(|source| ModelError::Json {
+            path: path.to_owned(),
+            source,
+        })?;
+        Self::from_file(file)
+    }
+
+    fn from_file(file: ModelFile) -> Result<Model, ModelError> {
+        let dim = fit::validate(&file.x, &file.y)?;
+        check_space(&file.parameters, &file.bounds, &file.constraints, dim)?;
+        let t = &file.input_transform;
+        if t.offset.len() != dim
+            || t.scale.len() != dim
+            || t.offset.iter().any(|o| !o.is_finite())
+            || t.scale.iter().any(|s| !(s.is_finite() && *s > 0.0))
+        {
+            return Err(ModelError::Inconsistent(format!(
+                "input_transform needs {dim} finite offsets and positive scales"
+            )));
+        }
+        let o = file.output_transform;
+        if !(o.mean.is_finite() && o.std.is_finite() && o.std > 0.0) {
+            return Err(ModelError::Inconsistent(format!(
+                "output_transform mean {} and std {} must be finite, std positive",
+                o.mean, o.std
+            )));
+        }
+        let kernel = |k: &KernelFile, name: &str| {
+            SquaredExponential::new(k.variance, k.lengthscales.clone()).ok_or_else(|| {
+                ModelError::Inconsistent(format!(
+                    "{name} needs a positive variance and positive length scales"
+                ))
+            })
+        };
+        let kf = kernel(&file.kf, "kf")?;
+        let z: Vec<Vec<f64>> = file.x.iter().map(|theta| to_unit(t, theta)).collect();
+        let y_model: Vec<f64> = file.y.iter().map(|v| (v - o.mean) / o.std).collect();
+        let fitted = match file.surrogate {
+            SurrogateKind::Vhgp => {
+                let missing = |f: &str| ModelError::Inconsistent(format!("a vhgp model needs {f}"));
+                let kg = kernel(file.kg.as_ref().ok_or_else(|| missing("kg"))?, "kg")?;
+                let mu0 = file.mu0.ok_or_else(|| missing("mu0"))?;
+                let lambda = file.lambda.clone().ok_or_else(|| missing("lambda"))?;
+                Fitted::Vhgp(Vhgp::from_parts(
+                    &z,
+                    &y_model,
+                    kf,
+                    kg,
+                    mu0,
+                    lambda,
+                    file.jitter,
+                    file.priors,
+                )?)
+            }
+            SurrogateKind::Gp => {
+                let noise = file.noise_variance.ok_or_else(|| {
+                    ModelError::Inconsistent("a gp model needs noise_variance".to_owned())
+                })?;
+                Fitted::Gp(Gp::from_parts(
+                    &z,
+                    &y_model,
+                    kf,
+                    noise,
+                    file.jitter,
+                    file.priors,
+                )?)
+            }
+        };
+        Ok(Model {
+            parameters: file.parameters,
+            bounds: file.bounds,
+            constraints: file.constraints,
+            x: file.x,
+            y: file.y,
+            input: file.input_transform,
+            output: o,
+            fitted,
+        })
+    }
+}
+
+/// The per-column range of `x` as bounds, for data without stated bounds;
+/// a column with a single value gets `[v − ½, v + ½]`.
+pub fn bounds_from_data(x: &[Vec<f64>]) -> Vec<(f64, f64)> {
+    let dim = x.first().map_or(0, Vec::len);
+    (0..dim)
+        .map(|d| {
+            let (lo, hi) = x
+                .iter()
+                .filter_map(|row| row.get(d))
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+                    (lo.min(v), hi.max(v))
+                });
+            if hi > lo {
+                (lo, hi)
+            } else {
+                (lo - 0.5, lo + 0.5)
+            }
+        })
+        .collect()
+}
+
+/// Parses bounds written `lo:hi,lo:hi,…`.
+pub fn parse_bounds(text: &str) -> Result<Vec<(f64, f64)>, ModelError> {
+    text.split(',')
+        .map(|pair| {
+            let bad = || {
+                ModelError::Inconsistent(format!(
+                    "bounds {pair:?}: expected lo:hi with two numbers"
+                ))
+            };
+            let (lo, hi) = pair.split_once(':').ok_or_else(bad)?;
+            let lo: f64 = lo.trim().parse().map_err(|_| bad())?;
+            let hi: f64 = hi.trim().parse().map_err(|_| bad())?;
+            Ok((lo, hi))
+        })
+        .collect()
+}
+
+fn to_unit(t: &InputTransform, theta: &[f64]) -> Vec<f64> {
+    theta
+        .iter()
+        .zip(t.offset.iter().zip(&t.scale))
+        .map(|(v, (o, s))| (v - o) / s)
+        .collect()
+}
+
+/// The sample mean and standard deviation of the costs (std = 1 when they
+/// are all equal, so a constant cost still fits).
+fn standardization(y: &[f64]) -> OutputTransform {
+    let n = y.len() as f64;
+    let mean = y.iter().sum::<f64>() / n;
+    let var = y.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / (n - 1.0).max(1.0);
+    let std = var.sqrt();
+    OutputTransform {
+        mean,
+        std: if std.is_finite() && std > 0.0 {
+            std
+        } else {
+            1.0
+        },
+    }
+}
+
+fn check_space(
+    parameters: &[String],
+    bounds: &[(f64, f64)],
+    constraints: &[LinearConstraint],
+    dim: usize,
+) -> Result<(), ModelError> {
+    if parameters.len() != dim {
+        return Err(ModelError::NameCount {
+            names: parameters.len(),
+            dim,
+        });
+    }
+    for (i, name) in parameters.iter().enumerate() {
+        if name.trim().is_empty() || parameters[..i].contains(name) {
+            return Err(ModelError::BadName(name.clone()));
+        }
+    }
+    if bounds.len() != dim {
+        return Err(ModelError::BoundCount {
+            bounds: bounds.len(),
+            dim,
+        });
+    }
+    for (name, &(lower, upper)) in parameters.iter().zip(bounds) {
+        if !(lower.is_finite() && upper.is_finite() && lower < upper) {
+            return Err(ModelError::Bounds {
+                name: name.clone(),
+                lower,
+                upper,
+            });
+        }
+    }
+    for (index, c) in constraints.iter().enumerate() {
+        if c.a.len() != dim || c.a.iter().any(|v| !v.is_finite()) || !c.b.is_finite() {
+            return Err(ModelError::Constraint { index, dim });
+        }
+    }
+    Ok(())
+}
