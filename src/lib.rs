@@ -7,12 +7,19 @@
 //! criteria then pick a risk-averse, neutral or risk-seeking policy at
 //! runtime with no new trials.
 
+pub mod dataset;
+pub mod fit;
+pub mod gp;
 pub mod journal;
+pub mod kernel;
+pub mod model;
 pub mod objective;
 pub mod optim;
+pub mod prior;
 pub mod scenario;
 pub mod sim;
 pub mod surrogate;
+pub mod vhgp;
 
 /// Versions of the native libraries, for `vbo --version`.
 pub mod build_info {
