@@ -82,6 +82,9 @@ pub enum ObjectiveSpec {
     Hartmann3 {},
     /// Branin with three minima of different risk ([`Branin`]).
     Branin {},
+    /// Trials run outside vbo (a real robot), recorded by hand with
+    /// `vbo suggest` / `vbo observe`; any number of parameters.
+    External {},
 }
 
 impl ObjectiveSpec {
@@ -91,6 +94,7 @@ impl ObjectiveSpec {
             ObjectiveSpec::TwoMinima {} => Box::new(TwoMinima),
             ObjectiveSpec::Hartmann3 {} => Box::new(Hartmann3),
             ObjectiveSpec::Branin {} => Box::new(Branin),
+            ObjectiveSpec::External {} => Box::new(External),
         })
     }
 
@@ -98,6 +102,9 @@ impl ObjectiveSpec {
     /// count, each box inside the objective's domain.
     pub fn check_parameters(&self, parameters: &[Parameter]) -> Result<(), String> {
         let objective = self.build().map_err(|e| e.to_string())?;
+        if let ObjectiveSpec::External {} = self {
+            return Ok(());
+        }
         let domain = objective.domain();
         if domain.len() != parameters.len() {
             return Err(format!(
@@ -335,6 +342,29 @@ impl Objective for Branin {
         (theta.len() == 2).then(|| Truth {
             mean: Self::mean(theta),
             std: Self::std(theta),
+        })
+    }
+}
+
+/// An objective whose trials happen outside vbo: on hardware, run by a
+/// person who asks `vbo suggest` for a policy and records the cost with
+/// `vbo observe`.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct External;
+
+impl Objective for External {
+    fn name(&self) -> &'static str {
+        "external"
+    }
+
+    fn domain(&self) -> Vec<(f64, f64)> {
+        Vec::new()
+    }
+
+    fn evaluate(&self, _theta: &[f64], _rng: &mut ChaCha8Rng) -> Result<Trial, ObjectiveError> {
+        Err(ObjectiveError::Failed {
+            objective: self.name(),
+            reason: "its trials are run by hand: use `vbo suggest` and `vbo observe`".to_owned(),
         })
     }
 }

@@ -47,6 +47,7 @@ use std::path::Path;
 use serde::Deserialize;
 use toml::Spanned;
 
+pub use crate::model::SurrogateKind;
 use crate::objective::ObjectiveSpec;
 
 /// A scenario that failed to load.
@@ -66,15 +67,6 @@ pub enum ScenarioError {
         line: usize,
         message: String,
     },
-}
-
-/// Which model the loop fits: the VHGP (VBO) or the homoscedastic GP
-/// (standard BO).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum SurrogateKind {
-    Vhgp,
-    Gp,
 }
 
 /// Whether the model fit adds the log hyperpriors of eq. 18.
