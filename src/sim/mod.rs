@@ -11,6 +11,13 @@
 //! collision detection at the same time. Everything else a world needs
 //! (its bodies, joints and step memory) belongs to that world.
 //!
+//! Stepping has a global too: a world with no threading implementation of
+//! its own steps through ODE's single default self-threaded one, and two
+//! worlds stepping at once corrupt its job list (an `ODE INTERNAL ERROR` in
+//! `ReleaseAJob`, reproduced by `tests/pendulum_physics.rs` before the fix).
+//! So every [`ode::World`] allocates and owns its own self-threaded
+//! implementation.
+//!
 //! vbo's choice: one [`ode::World`] per thread, never shared (`World` is
 //! `Send` but not `Sync`), and no collision calls outside a process-wide
 //! lock. The wrappers in this module expose no collision API without that
@@ -18,5 +25,10 @@
 //! `dInitODE2` runs once per process ([`ode::init`], behind a `OnceLock`);
 //! `dCloseODE` is deliberately never called, since a world may still be live
 //! on another thread when `main` returns, and the OS reclaims the global data.
+//!
+//! The [`pendulum`] model has no geometry and never calls collision
+//! detection, so its episodes run on one `World` per rayon worker with no
+//! lock at all ([`pendulum::run_many`] does exactly that).
 
 pub mod ode;
+pub mod pendulum;

@@ -109,12 +109,14 @@ static NEXT_WORLD: AtomicU64 = AtomicU64::new(1);
 #[derive(Debug)]
 pub struct World {
     raw: sys::dWorldID,
+    threading: sys::dThreadingImplementationID,
     serial: u64,
     bodies: Vec<sys::dBodyID>,
     hinges: Vec<sys::dJointID>,
 }
 
-// SAFETY: a world's bodies, joints and step memory are reachable only through
+// SAFETY: a world's bodies, joints, step memory and threading implementation
+// (its own, see `World::new`) are reachable only through
 // this value, so moving it to another thread moves all of its state; it is
 // not `Sync`, so no two threads use one world at once (see the module docs
 // of `sim` for the global collision data, which `World` never touches).
@@ -132,10 +134,30 @@ impl World {
         if raw.is_null() {
             return Err(SimError::Create("world"));
         }
-        // SAFETY: raw is a live world.
-        unsafe { sys::dWorldSetGravity(raw, 0.0, 0.0, -g) };
+        // Without a threading implementation of its own, a world steps
+        // through ODE's one global self-threaded job list, and two worlds
+        // stepping at once on two threads corrupt it ("ODE INTERNAL ERROR 1:
+        // assertion current_job->m_dependencies_count != 0 failed in
+        // ReleaseAJob", seen with two rayon workers). So each world gets its
+        // own, as threading_impl.h advises for worlds run in parallel.
+        // SAFETY: ODE is initialized.
+        let threading = unsafe { sys::dThreadingAllocateSelfThreadedImplementation() };
+        if threading.is_null() {
+            // SAFETY: raw is a live world, destroyed once, here.
+            unsafe { sys::dWorldDestroy(raw) };
+            return Err(SimError::Create("threading implementation"));
+        }
+        // SAFETY: raw is a live world; threading is a live built-in
+        // implementation, whose functions table ODE owns; both outlive the
+        // assignment (Drop unassigns before freeing).
+        unsafe {
+            let functions = sys::dThreadingImplementationGetFunctions(threading);
+            sys::dWorldSetStepThreadingImplementation(raw, functions, threading);
+            sys::dWorldSetGravity(raw, 0.0, 0.0, -g);
+        }
         Ok(Self {
             raw,
+            threading,
             serial: NEXT_WORLD.fetch_add(1, Ordering::Relaxed),
             bodies: Vec::new(),
             hinges: Vec::new(),
@@ -157,7 +179,9 @@ impl World {
         // SAFETY: m is a valid dMass; raw is a live body of this world.
         unsafe {
             sys::dMassSetZero(&mut m);
-            sys::dMassSetParameters(&mut m, mass.mass, 0.0, 0.0, 0.0, i11, i22, i33, i12, i13, i23);
+            sys::dMassSetParameters(
+                &mut m, mass.mass, 0.0, 0.0, 0.0, i11, i22, i33, i12, i13, i23,
+            );
             sys::dBodySetMass(raw, &m);
             sys::dBodySetPosition(raw, position[0], position[1], position[2]);
         }
@@ -211,6 +235,49 @@ impl World {
         Ok(())
     }
 
+    /// Advances the world by `dt` seconds with `dWorldQuickStep`: the
+    /// iterative (projected Gauss-Seidel, 20 iterations by default) solver,
+    /// same time integration as [`World::step`]; faster for many joints,
+    /// approximate in the constraint forces.
+    pub fn quick_step(&mut self, dt: f64) -> Result<(), SimError> {
+        if !(dt > 0.0 && dt.is_finite()) {
+            return Err(SimError::Invalid(format!("step size {dt}")));
+        }
+        // SAFETY: self.raw is a live world.
+        if unsafe { sys::dWorldQuickStep(self.raw, dt) } == 0 {
+            return Err(SimError::Step);
+        }
+        Ok(())
+    }
+
+    /// Moves `body` to `position` with orientation `quaternion` (w, x, y, z;
+    /// ODE normalizes it), e.g. to reset a model between episodes without
+    /// rebuilding the world. Joints keep the reference they were set up
+    /// with, so a hinge reads angle 0 again once its body is back in its
+    /// original pose.
+    pub fn set_pose(
+        &mut self,
+        body: Body,
+        position: [f64; 3],
+        quaternion: [f64; 4],
+    ) -> Result<(), SimError> {
+        if position.iter().chain(&quaternion).any(|v| !v.is_finite())
+            || quaternion.iter().all(|&v| v == 0.0)
+        {
+            return Err(SimError::Invalid(format!(
+                "pose {position:?} {quaternion:?}"
+            )));
+        }
+        let raw = self.body_raw(body);
+        // SAFETY: the body is live; `quaternion` is 4 readable reals, which
+        // ODE copies (it reads a `dQuaternion`, i.e. `dReal[4]`).
+        unsafe {
+            sys::dBodySetPosition(raw, position[0], position[1], position[2]);
+            sys::dBodySetQuaternion(raw, quaternion.as_ptr());
+        }
+        Ok(())
+    }
+
     pub fn position(&self, body: Body) -> [f64; 3] {
         // SAFETY: the body is live; ODE returns a pointer to 3 (padded to 4)
         // reals owned by the body, copied before any further ODE call.
@@ -242,7 +309,12 @@ impl World {
     pub fn hinge_angle(&self, hinge: Hinge) -> (f64, f64) {
         let raw = self.hinge_raw(hinge);
         // SAFETY: the joint is live.
-        unsafe { (sys::dJointGetHingeAngle(raw), sys::dJointGetHingeAngleRate(raw)) }
+        unsafe {
+            (
+                sys::dJointGetHingeAngle(raw),
+                sys::dJointGetHingeAngleRate(raw),
+            )
+        }
     }
 
     /// Applies `torque` (N m) about the hinge axis for the next step.
@@ -257,7 +329,10 @@ impl World {
     }
 
     fn hinge_raw(&self, hinge: Hinge) -> sys::dJointID {
-        assert_eq!(hinge.world, self.serial, "a hinge handle from another world");
+        assert_eq!(
+            hinge.world, self.serial,
+            "a hinge handle from another world"
+        );
         self.hinges[hinge.index]
     }
 }
@@ -265,7 +340,9 @@ impl World {
 impl Drop for World {
     fn drop(&mut self) {
         // SAFETY: every pointer came from this world's create calls and is
-        // destroyed exactly once, joints before bodies before the world.
+        // destroyed exactly once, joints before bodies before the world; the
+        // threading implementation is unassigned first and freed last, when
+        // nothing refers to it.
         unsafe {
             for &j in &self.hinges {
                 sys::dJointDestroy(j);
@@ -273,7 +350,13 @@ impl Drop for World {
             for &b in &self.bodies {
                 sys::dBodyDestroy(b);
             }
+            sys::dWorldSetStepThreadingImplementation(
+                self.raw,
+                std::ptr::null(),
+                std::ptr::null_mut(),
+            );
             sys::dWorldDestroy(self.raw);
+            sys::dThreadingFreeImplementation(self.threading);
         }
     }
 }

@@ -26,7 +26,15 @@ opaque!(
     dxBody => dBodyID,
     dxJoint => dJointID,
     dxJointGroup => dJointGroupID,
+    dxThreadingImplementation => dThreadingImplementationID,
 );
+
+/// `dThreadingFunctionsInfo`: a table of function pointers that ODE hands
+/// out and takes back; vbo only passes its address along.
+#[repr(C)]
+pub struct dThreadingFunctionsInfo {
+    _private: [u8; 0],
+}
 
 /// `dMass`: mass, centre of gravity (a padded `dVector3`) and inertia (a
 /// padded `dMatrix3`, 3 rows of 4).
@@ -58,10 +66,23 @@ extern "C" {
     pub fn dWorldDestroy(world: dWorldID);
     pub fn dWorldSetGravity(world: dWorldID, x: dReal, y: dReal, z: dReal);
     pub fn dWorldStep(world: dWorldID, stepsize: dReal) -> c_int;
+    pub fn dWorldQuickStep(world: dWorldID, stepsize: dReal) -> c_int;
+    pub fn dWorldSetStepThreadingImplementation(
+        world: dWorldID,
+        functions_info: *const dThreadingFunctionsInfo,
+        threading_impl: dThreadingImplementationID,
+    );
+
+    pub fn dThreadingAllocateSelfThreadedImplementation() -> dThreadingImplementationID;
+    pub fn dThreadingImplementationGetFunctions(
+        impl_: dThreadingImplementationID,
+    ) -> *const dThreadingFunctionsInfo;
+    pub fn dThreadingFreeImplementation(impl_: dThreadingImplementationID);
 
     pub fn dBodyCreate(world: dWorldID) -> dBodyID;
     pub fn dBodyDestroy(body: dBodyID);
     pub fn dBodySetPosition(body: dBodyID, x: dReal, y: dReal, z: dReal);
+    pub fn dBodySetQuaternion(body: dBodyID, q: *const dReal);
     pub fn dBodySetLinearVel(body: dBodyID, x: dReal, y: dReal, z: dReal);
     pub fn dBodySetAngularVel(body: dBodyID, x: dReal, y: dReal, z: dReal);
     pub fn dBodyGetPosition(body: dBodyID) -> *const dReal;
