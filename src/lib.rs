@@ -7,7 +7,10 @@
 //! criteria then pick a risk-averse, neutral or risk-seeking policy at
 //! runtime with no new trials.
 
+pub mod acquisition;
+pub mod bo;
 pub mod dataset;
+pub mod experiment;
 pub mod fit;
 pub mod gp;
 pub mod journal;

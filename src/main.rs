@@ -4,11 +4,17 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use std::io::{IsTerminal, Write};
+use vbo::bo::{self, Optimizer};
+use vbo::experiment::{self, Event, RunOptions};
 use vbo::fit::FitSettings;
+use vbo::journal::{self, Journal, Layout, Row};
 use vbo::model::{self, Model, SurrogateKind};
 use vbo::prior::Priors;
+use vbo::scenario::Scenario;
 
 /// Risk-sensitive Bayesian policy search (Variational Bayesian Optimization).
 #[derive(Parser, Debug)]
@@ -24,6 +30,111 @@ enum Command {
     Fit(FitArgs),
     /// Predict the cost distribution at the points of a CSV.
     Predict(PredictArgs),
+    /// Run a whole experiment: every phase of a scenario, then model.json
+    /// and the risk-sensitive selections.csv.
+    Run(RunArgs),
+    /// For each κ, the policy maximizing CB (eq. 19) of a saved model: the
+    /// runtime risk adjustment, with no new trials.
+    Select(SelectArgs),
+    /// Print the next policy to try by hand, from a scenario and the trials
+    /// recorded so far.
+    Suggest(SuggestArgs),
+    /// Record the cost of a trial run by hand (appended to the CSV, fsync'd).
+    Observe(ObserveArgs),
+    /// Run one policy of a scenario's objective several times.
+    Eval(EvalArgs),
+}
+
+#[derive(Args, Debug)]
+struct RunArgs {
+    /// The scenario file (TOML).
+    scenario: PathBuf,
+    /// The seed of every random choice of the run.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// The output folder (evaluations.csv, model.json, selections.csv);
+    /// default: results/<scenario name>-seed<seed>.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Continue an interrupted run from its evaluations.csv.
+    #[arg(long)]
+    resume: bool,
+}
+
+#[derive(Args, Debug)]
+struct SelectArgs {
+    /// A model.json written by `vbo fit` or `vbo run`.
+    #[arg(long)]
+    model: PathBuf,
+    /// The risk attitudes: κ > 0 risk-averse, 0 neutral, κ < 0 risk-seeking.
+    #[arg(long = "kappa", required = true, allow_negative_numbers = true)]
+    kappas: Vec<f64>,
+    /// The seed of the random restarts.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Random restarts of the CB maximization.
+    #[arg(long, default_value_t = 25)]
+    restarts: usize,
+    /// Write the selections here instead of stdout.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+#[derive(Args, Debug)]
+struct SuggestArgs {
+    /// The scenario (parameters, surrogate, phases).
+    #[arg(long)]
+    scenario: PathBuf,
+    /// The trials so far (an evaluations.csv; may not exist yet).
+    #[arg(long)]
+    data: PathBuf,
+    /// The seed (the same file and seed give the same suggestion).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+}
+
+#[derive(Args, Debug)]
+struct ObserveArgs {
+    /// The scenario the trials belong to (for the parameter names and box).
+    #[arg(long)]
+    scenario: PathBuf,
+    /// The evaluations.csv to append to (created with its header if absent).
+    #[arg(long)]
+    data: PathBuf,
+    /// The policy that was run: one value per parameter, comma-separated.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        required = true,
+        allow_negative_numbers = true
+    )]
+    at: Vec<f64>,
+    /// Its observed cost.
+    #[arg(long, allow_negative_numbers = true)]
+    cost: f64,
+}
+
+#[derive(Args, Debug)]
+struct EvalArgs {
+    /// The scenario file (its objective is run).
+    scenario: PathBuf,
+    /// The policy: one value per parameter, comma-separated.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        required = true,
+        allow_negative_numbers = true
+    )]
+    at: Vec<f64>,
+    /// How many trials.
+    #[arg(long, default_value_t = 1)]
+    repeat: usize,
+    /// The seed of the trials' noise.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Write the trials here instead of stdout.
+    #[arg(long)]
+    out: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]
@@ -115,6 +226,197 @@ fn predict(args: PredictArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Where a command's CSV goes: a file, or stdout.
+fn output(path: Option<&PathBuf>) -> anyhow::Result<Box<dyn std::io::Write>> {
+    Ok(match path {
+        Some(p) => {
+            Box::new(std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?)
+        }
+        None => Box::new(std::io::stdout().lock()),
+    })
+}
+
+fn run(args: RunArgs) -> anyhow::Result<()> {
+    let scenario = Scenario::load(&args.scenario)?;
+    let out = args.out.unwrap_or_else(|| {
+        PathBuf::from("results").join(format!("{}-seed{}", scenario.name, args.seed))
+    });
+    let options = RunOptions {
+        seed: args.seed,
+        out,
+        resume: args.resume,
+    };
+    let total = scenario.trials() as u64;
+    let bar = std::io::stderr().is_terminal().then(|| {
+        let bar = ProgressBar::new(total);
+        bar.set_style(
+            ProgressStyle::with_template("{bar:30} trial {pos}/{len} {msg} [{elapsed}]")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        bar
+    });
+    let mut report = |event: &Event| match (event, &bar) {
+        (
+            Event::Trial {
+                iteration,
+                phase,
+                best,
+                ..
+            },
+            Some(bar),
+        ) => {
+            bar.set_position(*iteration as u64);
+            bar.set_message(format!("{phase}, best cost {best:.6}"));
+        }
+        (
+            Event::Trial {
+                iteration,
+                total,
+                phase,
+                cost,
+                best,
+            },
+            None,
+        ) => {
+            eprintln!("trial {iteration}/{total} [{phase}] cost {cost:.6} best {best:.6}")
+        }
+        (Event::Resumed { done }, Some(bar)) => bar.set_position(*done as u64),
+        (Event::Resumed { done }, None) => eprintln!("resuming after {done} recorded trials"),
+        (Event::Warning(w), Some(bar)) => bar.println(format!("warning: {w}")),
+        (Event::Warning(w), None) => eprintln!("warning: {w}"),
+        (Event::Finishing, Some(bar)) => bar.set_message("fitting the final model"),
+        (Event::Finishing, None) => eprintln!("fitting the final model and selecting policies"),
+    };
+    let summary = experiment::run(&scenario, &options, &mut report)?;
+    if let Some(bar) = &bar {
+        bar.finish_and_clear();
+    }
+    println!(
+        "{}: {} trials, best observed cost {}",
+        scenario.name, summary.trials, summary.best_cost
+    );
+    for s in &summary.selections {
+        let theta: Vec<String> = s.theta.iter().map(|v| format!("{v:.4}")).collect();
+        println!(
+            "  kappa {:+}: policy [{}], predicted mean {:.6}, std {:.6}",
+            s.kappa,
+            theta.join(", "),
+            s.mean,
+            s.std
+        );
+    }
+    println!("evaluations: {}", summary.evaluations.display());
+    println!("model:       {}", summary.model.display());
+    println!("selections:  {}", summary.selections_csv.display());
+    Ok(())
+}
+
+fn select(args: SelectArgs) -> anyhow::Result<()> {
+    let model = Model::load(&args.model)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
+    let selections = bo::select(&model, &args.kappas, args.restarts, &mut rng)?;
+    let mut out = output(args.out.as_ref())?;
+    experiment::write_selections(&mut out, model.parameters(), &selections)?;
+    Ok(())
+}
+
+/// The journal layout of a scenario, and the optimizer replaying `data`.
+fn replay(
+    scenario: &Scenario,
+    data: &std::path::Path,
+    seed: u64,
+) -> anyhow::Result<(Layout, Optimizer)> {
+    let objective = scenario.objective.build()?;
+    let layout = Layout {
+        parameters: scenario.parameter_names(),
+        extras: objective.extra_columns(),
+    };
+    let mut optimizer = Optimizer::new(scenario.clone(), seed);
+    if data.exists() {
+        let contents = journal::read(data, &layout)?;
+        if let Some(torn) = contents.torn {
+            eprintln!(
+                "warning: {}: ignoring an incomplete last line {torn:?}",
+                data.display()
+            );
+        }
+        for row in &contents.rows {
+            optimizer
+                .observe(&row.theta, row.cost)
+                .with_context(|| format!("{}: row {}", data.display(), row.iteration))?;
+        }
+    }
+    Ok((layout, optimizer))
+}
+
+fn suggest(args: SuggestArgs) -> anyhow::Result<()> {
+    let scenario = Scenario::load(&args.scenario)?;
+    let (_, optimizer) = replay(&scenario, &args.data, args.seed)?;
+    let next = optimizer.suggest()?;
+    let theta: Vec<String> = next.theta.iter().map(|v| v.to_string()).collect();
+    println!("iteration,phase,{}", scenario.parameter_names().join(","));
+    println!(
+        "{},{},{}",
+        optimizer.trials() + 1,
+        next.phase,
+        theta.join(",")
+    );
+    Ok(())
+}
+
+fn observe(args: ObserveArgs) -> anyhow::Result<()> {
+    let scenario = Scenario::load(&args.scenario)?;
+    let (layout, mut optimizer) = replay(&scenario, &args.data, 0)?;
+    if !layout.extras.is_empty() {
+        anyhow::bail!(
+            "{} trials record extra columns ({}); observe is for objectives run by hand (kind = \"external\")",
+            scenario.objective.build()?.name(),
+            layout.extras.join(", ")
+        );
+    }
+    optimizer.observe(&args.at, args.cost)?;
+    let mut journal = if args.data.exists() {
+        Journal::resume(&args.data, layout)?.0
+    } else {
+        Journal::create(&args.data, layout)?
+    };
+    journal.append(&Row {
+        iteration: optimizer.trials(),
+        phase: "manual".to_owned(),
+        theta: args.at,
+        cost: args.cost,
+        extras: Vec::new(),
+    })?;
+    eprintln!(
+        "recorded trial {} in {}",
+        optimizer.trials(),
+        args.data.display()
+    );
+    Ok(())
+}
+
+fn eval(args: EvalArgs) -> anyhow::Result<()> {
+    let scenario = Scenario::load(&args.scenario)?;
+    scenario
+        .check_policy(&args.at)
+        .map_err(|e| anyhow::anyhow!("--at: {e}"))?;
+    let objective = scenario.objective.build()?;
+    let mut out = output(args.out.as_ref())?;
+    let mut header = vec!["trial".to_owned()];
+    header.extend(scenario.parameter_names());
+    header.push("cost".to_owned());
+    header.extend(objective.extra_columns());
+    writeln!(out, "{}", header.join(","))?;
+    let theta: Vec<String> = args.at.iter().map(|v| v.to_string()).collect();
+    for r in 0..args.repeat {
+        let trial = experiment::run_trial(objective.as_ref(), args.seed, r, &args.at)?;
+        let mut row = vec![(r + 1).to_string(), theta.join(","), trial.cost.to_string()];
+        row.extend(trial.extras);
+        writeln!(out, "{}", row.join(","))?;
+    }
+    Ok(())
+}
+
 fn main() -> anyhow::Result<()> {
     let long = vbo::build_info::long_version();
     let matches = Cli::command().long_version(long).get_matches();
@@ -122,5 +424,10 @@ fn main() -> anyhow::Result<()> {
     match cli.command {
         Command::Fit(args) => fit(args),
         Command::Predict(args) => predict(args),
+        Command::Run(args) => run(args),
+        Command::Select(args) => select(args),
+        Command::Suggest(args) => suggest(args),
+        Command::Observe(args) => observe(args),
+        Command::Eval(args) => eval(args),
     }
 }

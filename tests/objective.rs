@@ -50,7 +50,7 @@ fn branin_has_three_equal_minima_of_different_risk() {
 fn two_minima_has_equal_means_and_different_noise() {
     let m = |x: f64| TwoMinima.truth(&[x]).expect("1-D").mean;
     let s = |x: f64| TwoMinima.truth(&[x]).expect("1-D").std;
-    // Find the minima by a fine grid on each side of 0.5.
+    // Find the minima by a fine grid on each side of the basin boundary.
     let argmin = |lo: f64, hi: f64| {
         (0..=100_000)
             .map(|i| lo + (hi - lo) * i as f64 / 100_000.0)
@@ -62,8 +62,8 @@ fn two_minima_has_equal_means_and_different_noise() {
                 }
             })
     };
-    let (left, ml) = argmin(0.0, 0.5);
-    let (right, mr) = argmin(0.5, 1.0);
+    let (left, ml) = argmin(0.0, TwoMinima::BASIN_BOUNDARY);
+    let (right, mr) = argmin(TwoMinima::BASIN_BOUNDARY, 1.0);
     assert!((ml - mr).abs() < 1e-9, "{ml} vs {mr}");
     assert!((left - TwoMinima::LOW_NOISE_MINIMUM).abs() < 1e-3);
     assert!((right - TwoMinima::HIGH_NOISE_MINIMUM).abs() < 1e-3);

@@ -1,0 +1,317 @@
+//! Algorithm 1 as an ask/tell optimizer: [`Optimizer::suggest`] returns the
+//! next policy (refitting the surrogate first), [`Optimizer::observe`]
+//! records its cost.
+//!
+//! Reproducibility: every random choice for trial `i` (random policies, the
+//! ε coin, a randomized κ, the fit's and the acquisition's restarts) comes
+//! from its own ChaCha8 stream derived from `(seed, i)`, so the suggestion
+//! for trial `i` depends only on the seed and the trials before it. That is
+//! what lets `--resume` reproduce an uninterrupted run exactly.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+
+use crate::acquisition::{self, AcquisitionError, Criterion};
+use crate::fit::FitSettings;
+use crate::model::{LinearConstraint, Model, ModelError, SurrogateKind};
+use crate::optim::{uniform_start, OptimError, Slsqp};
+use crate::prior::Priors;
+use crate::scenario::{PriorChoice, Scenario, Selection};
+
+/// Why the optimizer could not suggest or record a trial.
+#[derive(Debug, thiserror::Error)]
+pub enum BoError {
+    #[error("refusing trial {iteration}: {reason}")]
+    BadTrial { iteration: usize, reason: String },
+    #[error("fitting the surrogate to {trials} trials failed: {source}")]
+    Fit {
+        trials: usize,
+        #[source]
+        source: ModelError,
+    },
+    #[error("maximizing the acquisition failed: {0}")]
+    Acquisition(#[from] AcquisitionError),
+    #[error("the policy space is invalid: {0}")]
+    Space(#[from] OptimError),
+}
+
+/// Which purpose a random stream serves within one trial.
+#[derive(Debug, Clone, Copy)]
+pub enum Stream {
+    /// Choosing the policy (the ε coin, κ, random policies, restarts).
+    Suggest = 0,
+    /// Running the trial (the objective's noise).
+    Trial = 1,
+}
+
+/// The random stream for purpose `stream` of trial `index` (0-based).
+pub fn stream(seed: u64, index: usize, stream: Stream) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(2 * index as u64 + stream as u64);
+    rng
+}
+
+/// The next policy to try and how it was chosen.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Suggestion {
+    pub theta: Vec<f64>,
+    /// The phase's name (`random`, `ei`, `cb`, `randomized_cb`, `eri`).
+    pub phase: &'static str,
+    /// The κ used (CB, randomized CB, ERI).
+    pub kappa: Option<f64>,
+    /// Whether the policy was drawn at random (a random phase or the ε coin).
+    pub random: bool,
+}
+
+/// A risk-sensitive selection in original units (eq. 19 at one κ).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RiskSelection {
+    pub kappa: f64,
+    pub theta: Vec<f64>,
+    /// E[Ĵ*] at θ.
+    pub mean: f64,
+    /// s* = √V[Ĵ*] at θ.
+    pub std: f64,
+}
+
+/// The ask/tell optimizer of one scenario.
+#[derive(Debug, Clone)]
+pub struct Optimizer {
+    scenario: Scenario,
+    seed: u64,
+    x: Vec<Vec<f64>>,
+    y: Vec<f64>,
+}
+
+impl Optimizer {
+    pub fn new(scenario: Scenario, seed: u64) -> Self {
+        Self {
+            scenario,
+            seed,
+            x: Vec::new(),
+            y: Vec::new(),
+        }
+    }
+
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    /// The trials recorded so far.
+    pub fn trials(&self) -> usize {
+        self.y.len()
+    }
+
+    pub fn x(&self) -> &[Vec<f64>] {
+        &self.x
+    }
+
+    pub fn y(&self) -> &[f64] {
+        &self.y
+    }
+
+    /// Records the cost of one trial of `theta`; refuses a non-finite cost or
+    /// a policy outside the box or the constraints.
+    pub fn observe(&mut self, theta: &[f64], cost: f64) -> Result<(), BoError> {
+        let iteration = self.trials() + 1;
+        if !cost.is_finite() {
+            return Err(BoError::BadTrial {
+                iteration,
+                reason: format!("the cost {cost} is not a finite number"),
+            });
+        }
+        self.scenario
+            .check_policy(theta)
+            .map_err(|reason| BoError::BadTrial { iteration, reason })?;
+        self.x.push(theta.to_vec());
+        self.y.push(cost);
+        Ok(())
+    }
+
+    /// The policy for the next trial. After the schedule's last phase it
+    /// keeps using that phase (for trials run by hand past the plan).
+    pub fn suggest(&self) -> Result<Suggestion, BoError> {
+        let index = self.trials();
+        let phases = &self.scenario.phases;
+        let selection = self
+            .scenario
+            .phase_of(index)
+            .or(phases.last())
+            .map_or(Selection::Random, |p| p.selection);
+        let mut rng = stream(self.seed, index, Stream::Suggest);
+        let space = self.original_space()?;
+        let random_policy = |rng: &mut ChaCha8Rng| uniform_start(&space, rng);
+        let phase = selection.name();
+        let (criterion, kappa) = match selection {
+            Selection::Random => {
+                return Ok(Suggestion {
+                    theta: random_policy(&mut rng),
+                    phase,
+                    kappa: None,
+                    random: true,
+                })
+            }
+            Selection::Ei { xi, epsilon } => {
+                if rng.gen::<f64>() < epsilon {
+                    return Ok(Suggestion {
+                        theta: random_policy(&mut rng),
+                        phase,
+                        kappa: None,
+                        random: true,
+                    });
+                }
+                let criterion = match self.scenario.surrogate.kind {
+                    SurrogateKind::Gp => Criterion::GpEi { xi },
+                    SurrogateKind::Vhgp => Criterion::VhgpEi {
+                        xi,
+                        nodes: self.scenario.acquisition.nodes,
+                    },
+                };
+                (criterion, None)
+            }
+            Selection::Cb { kappa } => (Criterion::Cb { kappa }, Some(kappa)),
+            Selection::RandomizedCb => {
+                let kappa: f64 = rng.sample(StandardNormal);
+                (Criterion::Cb { kappa }, Some(kappa))
+            }
+            Selection::Eri { kappa, xi0 } => (
+                Criterion::Eri {
+                    kappa,
+                    xi0,
+                    nodes: self.scenario.acquisition.nodes,
+                },
+                Some(kappa),
+            ),
+        };
+        let model = self.fit_with(&mut rng)?;
+        let choice = acquisition::maximize(
+            model.surrogate(),
+            &criterion,
+            &model_space(&model)?,
+            self.scenario.acquisition.restarts,
+            &mut rng,
+        )?;
+        Ok(Suggestion {
+            theta: self.clamp(model.from_model_space(&choice.z)),
+            phase,
+            kappa,
+            random: false,
+        })
+    }
+
+    /// Fits the scenario's surrogate to every trial so far, with the stream
+    /// of the next trial (the final model of a run uses index = N).
+    pub fn fit(&self) -> Result<Model, BoError> {
+        self.fit_with(&mut stream(self.seed, self.trials(), Stream::Suggest))
+    }
+
+    fn fit_with(&self, rng: &mut ChaCha8Rng) -> Result<Model, BoError> {
+        let settings = FitSettings {
+            restarts: self.scenario.surrogate.restarts,
+            priors: match self.scenario.surrogate.priors {
+                PriorChoice::Default => Priors::default(),
+                PriorChoice::None => Priors::None,
+            },
+            ..FitSettings::default()
+        };
+        Model::fit(
+            self.scenario.surrogate.kind,
+            self.scenario.parameter_names(),
+            &self.scenario.bounds(),
+            self.constraints(),
+            &self.x,
+            &self.y,
+            &settings,
+            rng,
+        )
+        .map_err(|source| BoError::Fit {
+            trials: self.trials(),
+            source,
+        })
+    }
+
+    /// For each κ, the policy maximizing CB (eq. 19) on `model`, with its
+    /// predicted mean and std in original units. No new trials.
+    pub fn select(&self, model: &Model, kappas: &[f64]) -> Result<Vec<RiskSelection>, BoError> {
+        let mut rng = stream(self.seed, self.trials(), Stream::Trial);
+        select(model, kappas, self.scenario.acquisition.restarts, &mut rng)
+    }
+
+    fn constraints(&self) -> Vec<LinearConstraint> {
+        self.scenario
+            .constraints
+            .iter()
+            .map(|c| LinearConstraint {
+                a: c.a.clone(),
+                b: c.b,
+            })
+            .collect()
+    }
+
+    fn original_space(&self) -> Result<Slsqp, OptimError> {
+        let (lower, upper) = self.scenario.bounds().into_iter().unzip();
+        self.scenario
+            .constraints
+            .iter()
+            .try_fold(Slsqp::new(lower, upper)?, |p, c| {
+                p.with_linear(c.a.clone(), c.b)
+            })
+    }
+
+    /// Maps back into the box exactly (the model-space round trip can leave
+    /// a bound by one ulp).
+    fn clamp(&self, theta: Vec<f64>) -> Vec<f64> {
+        theta
+            .into_iter()
+            .zip(&self.scenario.parameters)
+            .map(|(t, p)| t.clamp(p.low, p.high))
+            .collect()
+    }
+}
+
+/// The model-space problem: the unit box and the model's constraints there.
+fn model_space(model: &Model) -> Result<Slsqp, OptimError> {
+    let d = model.parameters().len();
+    model
+        .constraints_in_model_space()
+        .into_iter()
+        .try_fold(Slsqp::new(vec![0.0; d], vec![1.0; d])?, |p, c| {
+            p.with_linear(c.a, c.b)
+        })
+}
+
+/// For each κ, the CB-maximizing policy of a fitted model (what `vbo
+/// select` runs), in original units.
+pub fn select<R: Rng + ?Sized>(
+    model: &Model,
+    kappas: &[f64],
+    restarts: usize,
+    rng: &mut R,
+) -> Result<Vec<RiskSelection>, BoError> {
+    let chosen = acquisition::select_cb(
+        model.surrogate(),
+        &model_space(model)?,
+        kappas,
+        restarts,
+        rng,
+    )?;
+    Ok(chosen
+        .into_iter()
+        .map(|s| {
+            let theta: Vec<f64> = model
+                .from_model_space(&s.z)
+                .into_iter()
+                .zip(model.bounds())
+                .map(|(t, (lo, hi))| t.clamp(*lo, *hi))
+                .collect();
+            let p = model.predict(&theta);
+            RiskSelection {
+                kappa: s.kappa,
+                theta,
+                mean: p.mean,
+                std: p.std,
+            }
+        })
+        .collect())
+}

@@ -1,0 +1,259 @@
+//! One whole experiment (`vbo run`): scenario → objective + optimizer → each
+//! trial appended to `evaluations.csv` → the final `model.json` and the
+//! risk-sensitive `selections.csv`.
+//!
+//! Nothing is lost on a crash: the journal holds every finished trial, and
+//! `resume` continues from it, reproducing the trials an uninterrupted run
+//! would have made (see [`crate::bo`] for how the random streams make that
+//! exact).
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use crate::bo::{self, BoError, Optimizer, RiskSelection};
+use crate::journal::{Journal, JournalError, Layout, Row, RunLock};
+use crate::model::ModelError;
+use crate::objective::{Objective, ObjectiveError};
+use crate::scenario::Scenario;
+
+/// Why an experiment stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum ExperimentError {
+    #[error(transparent)]
+    Journal(#[from] JournalError),
+    #[error(transparent)]
+    Optimizer(#[from] BoError),
+    #[error("trial {iteration}: {source}")]
+    Trial {
+        iteration: usize,
+        #[source]
+        source: ObjectiveError,
+    },
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    #[error("{path}: {source}")]
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("{path}:{line}: {message}")]
+    Resume {
+        path: String,
+        line: usize,
+        message: String,
+    },
+}
+
+/// Where and how to run.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    pub seed: u64,
+    pub out: PathBuf,
+    pub resume: bool,
+}
+
+/// What a run reports as it goes (for a progress bar or log lines).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Event {
+    /// Continuing from `done` trials already in the journal.
+    Resumed { done: usize },
+    /// Something the user should know that does not stop the run.
+    Warning(String),
+    /// Trial `iteration` of `total` finished.
+    Trial {
+        iteration: usize,
+        total: usize,
+        phase: &'static str,
+        cost: f64,
+        best: f64,
+    },
+    /// Fitting the final model and selecting the κ policies.
+    Finishing,
+}
+
+/// What a finished run produced.
+#[derive(Debug, Clone)]
+pub struct Summary {
+    pub trials: usize,
+    pub best_cost: f64,
+    pub selections: Vec<RiskSelection>,
+    pub evaluations: PathBuf,
+    pub model: PathBuf,
+    pub selections_csv: PathBuf,
+}
+
+/// Runs (or resumes) the scenario's whole schedule.
+pub fn run(
+    scenario: &Scenario,
+    options: &RunOptions,
+    progress: &mut dyn FnMut(&Event),
+) -> Result<Summary, ExperimentError> {
+    let objective = scenario
+        .objective
+        .build()
+        .map_err(|source| ExperimentError::Trial {
+            iteration: 0,
+            source,
+        })?;
+    std::fs::create_dir_all(&options.out).map_err(io(&options.out))?;
+    let _lock = RunLock::acquire(&options.out)?;
+    let evaluations = options.out.join("evaluations.csv");
+    let layout = Layout {
+        parameters: scenario.parameter_names(),
+        extras: objective.extra_columns(),
+    };
+    let mut optimizer = Optimizer::new(scenario.clone(), options.seed);
+    let mut journal = if options.resume && evaluations.exists() {
+        let (journal, contents) = Journal::resume(&evaluations, layout)?;
+        if let Some(torn) = &contents.torn {
+            progress(&Event::Warning(format!(
+                "{}: dropped an incomplete last line (a crash mid-write): {torn:?}",
+                evaluations.display()
+            )));
+        }
+        replay(&mut optimizer, &contents.rows, &evaluations)?;
+        progress(&Event::Resumed {
+            done: contents.rows.len(),
+        });
+        journal
+    } else {
+        Journal::create(&evaluations, layout)?
+    };
+
+    let total = scenario.trials();
+    let mut best = optimizer.y().iter().copied().fold(f64::INFINITY, f64::min);
+    for index in optimizer.trials()..total {
+        let iteration = index + 1;
+        let suggestion = optimizer.suggest()?;
+        let trial = run_trial(objective.as_ref(), options.seed, index, &suggestion.theta)?;
+        journal.append(&Row {
+            iteration,
+            phase: suggestion.phase.to_owned(),
+            theta: suggestion.theta.clone(),
+            cost: trial.cost,
+            extras: trial.extras,
+        })?;
+        optimizer.observe(&suggestion.theta, trial.cost)?;
+        best = best.min(trial.cost);
+        progress(&Event::Trial {
+            iteration,
+            total,
+            phase: suggestion.phase,
+            cost: trial.cost,
+            best,
+        });
+    }
+
+    progress(&Event::Finishing);
+    let model = optimizer.fit()?;
+    let model_path = options.out.join("model.json");
+    write_atomically(&model_path, model.to_json()?.as_bytes())?;
+    let selections = optimizer.select(&model, &scenario.kappas)?;
+    let selections_csv = options.out.join("selections.csv");
+    let mut text = Vec::new();
+    write_selections(&mut text, &scenario.parameter_names(), &selections)
+        .map_err(io(&selections_csv))?;
+    write_atomically(&selections_csv, &text)?;
+    Ok(Summary {
+        trials: optimizer.trials(),
+        best_cost: best,
+        selections,
+        evaluations,
+        model: model_path,
+        selections_csv,
+    })
+}
+
+/// One trial of `theta` with the trial's own stream; a non-finite cost is an
+/// error (never recorded).
+pub fn run_trial(
+    objective: &dyn Objective,
+    seed: u64,
+    index: usize,
+    theta: &[f64],
+) -> Result<crate::objective::Trial, ExperimentError> {
+    let mut rng = bo::stream(seed, index, bo::Stream::Trial);
+    let trial = objective
+        .evaluate(theta, &mut rng)
+        .map_err(|source| ExperimentError::Trial {
+            iteration: index + 1,
+            source,
+        })?;
+    if !trial.cost.is_finite() {
+        return Err(ExperimentError::Trial {
+            iteration: index + 1,
+            source: ObjectiveError::NonFiniteCost {
+                objective: objective.name(),
+                theta: theta.to_vec(),
+                cost: trial.cost,
+            },
+        });
+    }
+    Ok(trial)
+}
+
+/// Feeds a journal's rows back into the optimizer, checking that they belong
+/// to this scenario (consecutive iterations, policies inside the box).
+fn replay(optimizer: &mut Optimizer, rows: &[Row], path: &Path) -> Result<(), ExperimentError> {
+    for (i, row) in rows.iter().enumerate() {
+        let line = i + 2;
+        let bad = |message: String| ExperimentError::Resume {
+            path: path.display().to_string(),
+            line,
+            message,
+        };
+        if row.iteration != i + 1 {
+            return Err(bad(format!(
+                "iteration {} where {} was expected",
+                row.iteration,
+                i + 1
+            )));
+        }
+        optimizer
+            .observe(&row.theta, row.cost)
+            .map_err(|e| bad(format!("does not fit this scenario: {e}")))?;
+    }
+    if rows.len() > optimizer.scenario().trials() {
+        return Err(ExperimentError::Resume {
+            path: path.display().to_string(),
+            line: optimizer.scenario().trials() + 2,
+            message: format!(
+                "{} trials recorded but the scenario plans only {}",
+                rows.len(),
+                optimizer.scenario().trials()
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// `selections.csv`: `kappa`, the parameters, `mean`, `std`.
+pub fn write_selections<W: Write>(
+    out: &mut W,
+    parameters: &[String],
+    selections: &[RiskSelection],
+) -> std::io::Result<()> {
+    writeln!(out, "kappa,{},mean,std", parameters.join(","))?;
+    for s in selections {
+        let theta: Vec<String> = s.theta.iter().map(|v| v.to_string()).collect();
+        writeln!(out, "{},{},{},{}", s.kappa, theta.join(","), s.mean, s.std)?;
+    }
+    Ok(())
+}
+
+/// Writes `path` through a temporary file and a rename, so a crash never
+/// leaves half a file.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), ExperimentError> {
+    let tmp = path.with_extension("tmp");
+    let mut f = std::fs::File::create(&tmp).map_err(io(&tmp))?;
+    f.write_all(bytes).map_err(io(&tmp))?;
+    f.sync_all().map_err(io(&tmp))?;
+    std::fs::rename(&tmp, path).map_err(io(path))
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> ExperimentError + '_ {
+    move |source| ExperimentError::Io {
+        path: path.display().to_string(),
+        source,
+    }
+}

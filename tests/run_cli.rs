@@ -1,0 +1,227 @@
+//! `vbo run` as a process: reproducible bit for bit, crash-safe under
+//! SIGKILL with `--resume`, and refusing bad input without losing data.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn vbo() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_vbo"))
+}
+
+fn scenario(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scenarios")
+        .join(name)
+}
+
+fn run(out: &Path, seed: u64, resume: bool) -> std::process::Output {
+    let mut cmd = vbo();
+    cmd.arg("run")
+        .arg(scenario("fig1-synthetic-vbo.toml"))
+        .args(["--seed", &seed.to_string(), "--out"])
+        .arg(out);
+    if resume {
+        cmd.arg("--resume");
+    }
+    let output = cmd.output().expect("vbo runs");
+    assert!(
+        output.status.success(),
+        "vbo run failed: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    output
+}
+
+fn read(path: &Path) -> String {
+    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+#[test]
+fn the_same_seed_gives_byte_identical_files() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    let printed = run(&a, 7, false);
+    run(&b, 7, false);
+    for file in ["evaluations.csv", "model.json", "selections.csv"] {
+        assert_eq!(read(&a.join(file)), read(&b.join(file)), "{file} differs");
+    }
+    let csv = read(&a.join("evaluations.csv"));
+    assert_eq!(csv.lines().count(), 21, "header + 20 trials");
+    assert!(csv.starts_with("iteration,phase,x,cost\n"));
+    let stdout = String::from_utf8_lossy(&printed.stdout);
+    assert!(
+        stdout.contains("evaluations:") && stdout.contains("kappa"),
+        "{stdout}"
+    );
+    // And another seed gives another run.
+    let c = dir.path().join("c");
+    run(&c, 8, false);
+    assert_ne!(
+        read(&a.join("evaluations.csv")),
+        read(&c.join("evaluations.csv"))
+    );
+}
+
+#[test]
+fn a_killed_run_resumes_to_the_uninterrupted_result() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let reference = dir.path().join("reference");
+    run(&reference, 3, false);
+    let expected = read(&reference.join("evaluations.csv"));
+
+    let crashed = dir.path().join("crashed");
+    let mut child = vbo()
+        .arg("run")
+        .arg(scenario("fig1-synthetic-vbo.toml"))
+        .args(["--seed", "3", "--out"])
+        .arg(&crashed)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("spawn vbo");
+    let journal = crashed.join("evaluations.csv");
+    let k = 13; // header + 12 trials: inside the EI phase
+    let start = Instant::now();
+    loop {
+        let lines = std::fs::read_to_string(&journal).map_or(0, |t| t.lines().count());
+        if lines >= k {
+            break;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "the run never got far enough"
+        );
+        if child.try_wait().expect("wait").is_some() {
+            panic!("the run finished before it could be killed");
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    child.kill().expect("SIGKILL");
+    child.wait().expect("reaped");
+    let before = read(&journal);
+    let done = before.lines().count() - 1;
+    assert!(done >= 12 && done < 20, "{done} trials before the kill");
+
+    run(&crashed, 3, true);
+    let after = read(&journal);
+    assert!(
+        after.starts_with(&before),
+        "the trials written before the kill are kept"
+    );
+    assert_eq!(after.lines().count(), 21);
+    assert_eq!(
+        after, expected,
+        "the resumed run equals the uninterrupted one"
+    );
+    assert_eq!(
+        read(&crashed.join("model.json")),
+        read(&reference.join("model.json"))
+    );
+}
+
+#[test]
+fn a_second_run_on_a_finished_folder_is_refused_without_resume() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    run(dir.path(), 1, false);
+    let before = read(&dir.path().join("evaluations.csv"));
+    let output = vbo()
+        .arg("run")
+        .arg(scenario("fig1-synthetic-vbo.toml"))
+        .arg("--out")
+        .arg(dir.path())
+        .output()
+        .expect("vbo runs");
+    assert!(!output.status.success());
+    assert!(String::from_utf8_lossy(&output.stderr).contains("--resume"));
+    assert_eq!(read(&dir.path().join("evaluations.csv")), before);
+}
+
+#[test]
+fn observe_refuses_non_finite_costs_and_keeps_the_journal() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let toml = dir.path().join("robot.toml");
+    std::fs::write(
+        &toml,
+        "name = \"robot\"\n[objective]\nkind = \"external\"\n[[parameters]]\nname = \"a\"\nlow = 0.0\nhigh = 2.0\n[[parameters]]\nname = \"b\"\nlow = -1.0\nhigh = 1.0\n[surrogate]\nkind = \"vhgp\"\n[[phases]]\nkind = \"random\"\ncount = 2\n[[phases]]\nkind = \"ei\"\ncount = 5\nxi = 1.0\n",
+    )
+    .expect("write scenario");
+    let data = dir.path().join("trials.csv");
+    let observe = |at: &str, cost: &str| {
+        vbo()
+            .arg("observe")
+            .arg("--scenario")
+            .arg(&toml)
+            .arg("--data")
+            .arg(&data)
+            .args(["--at", at, &format!("--cost={cost}")])
+            .output()
+            .expect("vbo observe")
+    };
+    let suggest = || {
+        vbo()
+            .arg("suggest")
+            .arg("--scenario")
+            .arg(&toml)
+            .arg("--data")
+            .arg(&data)
+            .output()
+            .expect("vbo suggest")
+    };
+    for (at, cost) in [
+        ("0.5,0.1", "1.25"),
+        ("1.5,-0.5", "0.75"),
+        ("1.0,0.9", "2.0"),
+        ("0.2,-0.9", "1.1"),
+    ] {
+        assert!(observe(at, cost).status.success());
+    }
+    let before = read(&data);
+    for bad in ["NaN", "inf", "-inf"] {
+        let out = observe("1.0,0.0", bad);
+        assert!(!out.status.success(), "{bad} accepted");
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains("not a finite number"),
+            "{bad}"
+        );
+    }
+    let outside = observe("3.0,0.0", "1.0");
+    assert!(!outside.status.success());
+    assert!(String::from_utf8_lossy(&outside.stderr).contains("outside"));
+    assert_eq!(read(&data), before, "nothing recorded is lost");
+
+    let first = suggest();
+    assert!(
+        first.status.success(),
+        "{}",
+        String::from_utf8_lossy(&first.stderr)
+    );
+    assert_eq!(
+        first.stdout,
+        suggest().stdout,
+        "deterministic for the same file and seed"
+    );
+    let text = String::from_utf8_lossy(&first.stdout);
+    assert!(text.starts_with("iteration,phase,a,b\n5,ei,"), "{text}");
+}
+
+#[test]
+fn bad_scenarios_fail_cleanly_from_the_command_line() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let toml = dir.path().join("bad.toml");
+    std::fs::write(&toml, "name = \"x\"\n[objective]\nkind = \"two_minima\"\n[[parameters]]\nname = \"x\"\nlow = 1.0\nhigh = 0.0\n[surrogate]\nkind = \"vhgp\"\n[[phases]]\nkind = \"random\"\ncount = 3\n").expect("write");
+    let out = vbo()
+        .arg("run")
+        .arg(&toml)
+        .arg("--out")
+        .arg(dir.path().join("o"))
+        .output()
+        .expect("runs");
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("parameters[0].low") && err.contains(":6:"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+}
