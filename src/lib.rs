@@ -13,6 +13,7 @@ pub mod dataset;
 pub mod experiment;
 pub mod fit;
 pub mod gp;
+pub mod grid;
 pub mod journal;
 pub mod kernel;
 pub mod model;

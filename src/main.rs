@@ -43,6 +43,27 @@ enum Command {
     Observe(ObserveArgs),
     /// Run one policy of a scenario's objective several times.
     Eval(EvalArgs),
+    /// The true cost distribution on a K^D grid of policies (Fig. 2);
+    /// continues an interrupted grid in the same --out file.
+    Grid(GridArgs),
+}
+
+#[derive(Args, Debug)]
+struct GridArgs {
+    /// The scenario file (its objective and parameter box).
+    scenario: PathBuf,
+    /// Grid points per parameter (K).
+    #[arg(long, default_value_t = 20)]
+    resolution: usize,
+    /// Trials per grid point (R, at least 2).
+    #[arg(long, default_value_t = 100)]
+    repeat: usize,
+    /// The seed of the trials' noise.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// The output CSV.
+    #[arg(long)]
+    out: PathBuf,
 }
 
 #[derive(Args, Debug)]
@@ -417,6 +438,39 @@ fn eval(args: EvalArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+fn grid(args: GridArgs) -> anyhow::Result<()> {
+    let scenario = Scenario::load(&args.scenario)?;
+    let bar = std::io::stderr().is_terminal().then(|| {
+        let bar = ProgressBar::new(0);
+        bar.set_style(
+            ProgressStyle::with_template("{bar:30} cell {pos}/{len} [{elapsed}, eta {eta}]")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        bar
+    });
+    let mut first = true;
+    let mut report = |done: usize, total: usize| {
+        if first && done > 0 {
+            eprintln!("resuming after {done} finished cells of {}", args.out.display());
+        }
+        first = false;
+        match &bar {
+            Some(bar) => {
+                bar.set_length(total as u64);
+                bar.set_position(done as u64);
+            }
+            None if done % 20 == 0 || done == total => eprintln!("cell {done}/{total}"),
+            None => {}
+        }
+    };
+    let cells = vbo::grid::run(&scenario, args.resolution, args.repeat, args.seed, &args.out, &mut report)?;
+    if let Some(bar) = &bar {
+        bar.finish_and_clear();
+    }
+    eprintln!("{cells} cells x {} trials written to {}", args.repeat, args.out.display());
+    Ok(())
+}
+
 fn main() -> anyhow::Result<()> {
     let long = vbo::build_info::long_version();
     let matches = Cli::command().long_version(long).get_matches();
@@ -429,5 +483,6 @@ fn main() -> anyhow::Result<()> {
         Command::Suggest(args) => suggest(args),
         Command::Observe(args) => observe(args),
         Command::Eval(args) => eval(args),
+        Command::Grid(args) => grid(args),
     }
 }

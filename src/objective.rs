@@ -10,6 +10,7 @@ use rand_distr::{Distribution, StandardNormal};
 use serde::Deserialize;
 
 use crate::scenario::Parameter;
+use crate::sim::pendulum::{BangBang, PendulumSettings, Swingup};
 
 /// A trial that produced no cost.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
@@ -82,6 +83,9 @@ pub enum ObjectiveSpec {
     Hartmann3 {},
     /// Branin with three minima of different risk ([`Branin`]).
     Branin {},
+    /// The noisy pendulum swing-up of Fig. 2-4 ([`crate::sim::pendulum`]);
+    /// every physical number is a setting of this section.
+    Pendulum(PendulumSettings),
     /// Trials run outside vbo (a real robot), recorded by hand with
     /// `vbo suggest` / `vbo observe`; any number of parameters.
     External {},
@@ -95,6 +99,15 @@ impl ObjectiveSpec {
             ObjectiveSpec::Hartmann3 {} => Box::new(Hartmann3),
             ObjectiveSpec::Branin {} => Box::new(Branin),
             ObjectiveSpec::External {} => Box::new(External),
+            ObjectiveSpec::Pendulum(settings) => {
+                settings.validate().map_err(|e| ObjectiveError::Failed {
+                    objective: "pendulum",
+                    reason: e.to_string(),
+                })?;
+                Box::new(Pendulum {
+                    settings: settings.clone(),
+                })
+            }
         })
     }
 
@@ -368,5 +381,52 @@ impl Objective for External {
             objective: self.name(),
             reason: "its trials are run by hand: use `vbo suggest` and `vbo observe`".to_owned(),
         })
+    }
+}
+
+/// The noisy pendulum (eq. 20): a bang-bang policy θ = [t₁, t₂] ∈ [0, 1.5]²,
+/// τ_max drawn once per episode. Each trial builds its own ODE world, so
+/// trials may run on any thread (see [`crate::sim`]).
+#[derive(Debug, Clone)]
+pub struct Pendulum {
+    settings: PendulumSettings,
+}
+
+impl Objective for Pendulum {
+    fn name(&self) -> &'static str {
+        "pendulum"
+    }
+
+    fn domain(&self) -> Vec<(f64, f64)> {
+        vec![(0.0, 1.5); 2]
+    }
+
+    fn evaluate(&self, theta: &[f64], rng: &mut ChaCha8Rng) -> Result<Trial, ObjectiveError> {
+        check_domain(self, theta)?;
+        let failed = |e: crate::sim::pendulum::PendulumError| ObjectiveError::Failed {
+            objective: "pendulum",
+            reason: e.to_string(),
+        };
+        let policy = BangBang::from_params(theta).map_err(failed)?;
+        let episode = Swingup::new(self.settings.clone())
+            .and_then(|mut s| s.run(&policy, rng))
+            .map_err(failed)?;
+        Ok(Trial {
+            cost: episode.cost,
+            extras: vec![
+                episode.reached.to_string(),
+                episode
+                    .time_to_upright
+                    .map_or_else(String::new, |t| t.to_string()),
+                episode.swings.to_string(),
+                episode.torque_max.to_string(),
+            ],
+        })
+    }
+
+    fn extra_columns(&self) -> Vec<String> {
+        ["reached", "time_to_upright", "swings", "torque_max"]
+            .map(String::from)
+            .to_vec()
     }
 }

@@ -1,0 +1,245 @@
+//! The true cost distribution on a K^D grid of policies (`vbo grid`, Fig. 2):
+//! every cell run R times, its sample mean, variance and std.
+//!
+//! Cells are processed in order, each one's R trials in parallel (rayon;
+//! every trial builds its own ODE world, see [`crate::sim`]) and written,
+//! flushed and fsync'd before the next cell starts, so an interrupted grid
+//! resumes at the first missing cell. Trial `r` of cell `c` uses the trial
+//! stream `(seed, c·R + r)`, so the result does not depend on the thread
+//! count or on interruptions.
+
+use std::fs::OpenOptions;
+use std::io::{BufRead, BufReader, Write};
+use std::path::Path;
+
+use rayon::prelude::*;
+
+use crate::bo::{stream, Stream};
+use crate::objective::{Objective, ObjectiveError};
+use crate::scenario::Scenario;
+
+/// Why a grid could not be computed.
+#[derive(Debug, thiserror::Error)]
+pub enum GridError {
+    #[error("--resolution must be at least 1 and --repeat at least 2 (got {resolution} and {repeat})")]
+    Size { resolution: usize, repeat: usize },
+    #[error("{path}: {source}")]
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("{path}: {message}")]
+    Existing { path: String, message: String },
+    #[error("cell {cell} at {theta:?}: {source}")]
+    Trial {
+        cell: usize,
+        theta: Vec<f64>,
+        #[source]
+        source: ObjectiveError,
+    },
+}
+
+/// One grid cell's statistics.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Cell {
+    pub theta: Vec<f64>,
+    pub mean: f64,
+    /// The unbiased sample variance.
+    pub var: f64,
+    pub n: usize,
+    /// The fraction of trials whose `reached` column is `true`, for
+    /// objectives that report it.
+    pub reach_rate: Option<f64>,
+}
+
+/// The K^D grid points (each axis from low to high inclusive, K ≥ 2; the
+/// midpoint when K = 1), the last parameter varying fastest.
+pub fn points(scenario: &Scenario, resolution: usize) -> Vec<Vec<f64>> {
+    let axes: Vec<Vec<f64>> = scenario
+        .parameters
+        .iter()
+        .map(|p| {
+            if resolution == 1 {
+                vec![0.5 * (p.low + p.high)]
+            } else {
+                (0..resolution)
+                    .map(|i| p.low + (p.high - p.low) * i as f64 / (resolution - 1) as f64)
+                    .collect()
+            }
+        })
+        .collect();
+    axes.iter().fold(vec![Vec::new()], |acc, axis| {
+        acc.iter()
+            .flat_map(|prefix| {
+                axis.iter().map(move |v| {
+                    let mut p = prefix.clone();
+                    p.push(*v);
+                    p
+                })
+            })
+            .collect()
+    })
+}
+
+/// Runs `repeat` trials of one cell and summarizes them.
+pub fn cell(
+    objective: &dyn Objective,
+    theta: &[f64],
+    index: usize,
+    repeat: usize,
+    seed: u64,
+) -> Result<Cell, GridError> {
+    let reached = objective.extra_columns().iter().position(|c| c == "reached");
+    let trials: Vec<_> = (0..repeat)
+        .into_par_iter()
+        .map(|r| {
+            let mut rng = stream(seed, index * repeat + r, Stream::Trial);
+            objective.evaluate(theta, &mut rng)
+        })
+        .collect::<Result<_, _>>()
+        .map_err(|source| GridError::Trial {
+            cell: index,
+            theta: theta.to_vec(),
+            source,
+        })?;
+    let n = trials.len();
+    let mean = trials.iter().map(|t| t.cost).sum::<f64>() / n as f64;
+    let var = trials.iter().map(|t| (t.cost - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+    let reach_rate = reached.map(|j| {
+        trials
+            .iter()
+            .filter(|t| t.extras.get(j).is_some_and(|v| v == "true"))
+            .count() as f64
+            / n as f64
+    });
+    Ok(Cell {
+        theta: theta.to_vec(),
+        mean,
+        var,
+        n,
+        reach_rate,
+    })
+}
+
+/// The CSV header of a grid file.
+pub fn header(scenario: &Scenario, objective: &dyn Objective) -> String {
+    let mut h = scenario.parameter_names();
+    h.extend(["mean", "var", "std", "n"].map(String::from));
+    if objective.extra_columns().iter().any(|c| c == "reached") {
+        h.push("reach_rate".to_owned());
+    }
+    h.join(",")
+}
+
+fn line(c: &Cell) -> String {
+    let mut fields: Vec<String> = c.theta.iter().map(|v| v.to_string()).collect();
+    fields.push(c.mean.to_string());
+    fields.push(c.var.to_string());
+    fields.push(c.var.sqrt().to_string());
+    fields.push(c.n.to_string());
+    if let Some(r) = c.reach_rate {
+        fields.push(r.to_string());
+    }
+    fields.join(",")
+}
+
+/// Computes the grid into `out`, continuing after the complete cells an
+/// earlier, interrupted call left there; `progress(done, total)` after
+/// every cell.
+pub fn run(
+    scenario: &Scenario,
+    resolution: usize,
+    repeat: usize,
+    seed: u64,
+    out: &Path,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<usize, GridError> {
+    if resolution == 0 || repeat < 2 {
+        return Err(GridError::Size { resolution, repeat });
+    }
+    let objective = scenario.objective.build().map_err(|source| GridError::Trial {
+        cell: 0,
+        theta: Vec::new(),
+        source,
+    })?;
+    let io = |source| GridError::Io {
+        path: out.display().to_string(),
+        source,
+    };
+    let head = header(scenario, objective.as_ref());
+    let cells = points(scenario, resolution);
+    let done = done_cells(out, &head, &cells)?;
+    let mut file = OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(out)
+        .map_err(io)?;
+    if done == 0 {
+        file.set_len(0).map_err(io)?;
+        writeln!(file, "{head}").map_err(io)?;
+    }
+    progress(done, cells.len());
+    for (index, theta) in cells.iter().enumerate().skip(done) {
+        let c = cell(objective.as_ref(), theta, index, repeat, seed)?;
+        writeln!(file, "{}", line(&c)).map_err(io)?;
+        file.flush().map_err(io)?;
+        file.sync_data().map_err(io)?;
+        progress(index + 1, cells.len());
+    }
+    Ok(cells.len())
+}
+
+/// How many complete cells an existing grid file holds (0 if there is none);
+/// a torn last line is cut off; a file of another grid is an error.
+fn done_cells(out: &Path, head: &str, cells: &[Vec<f64>]) -> Result<usize, GridError> {
+    let existing = |message: String| GridError::Existing {
+        path: out.display().to_string(),
+        message,
+    };
+    let Ok(file) = std::fs::File::open(out) else {
+        return Ok(0);
+    };
+    let mut good_len = 0u64;
+    let mut rows = 0usize;
+    let mut reader = BufReader::new(file);
+    let mut buf = String::new();
+    let mut first = true;
+    loop {
+        buf.clear();
+        let n = reader.read_line(&mut buf).map_err(|e| existing(e.to_string()))?;
+        if n == 0 || !buf.ends_with('\n') {
+            break;
+        }
+        let text = buf.trim_end();
+        if first {
+            if text != head {
+                return Err(existing(format!(
+                    "holds another grid (header {text:?}, expected {head:?}); remove it or choose another --out"
+                )));
+            }
+            first = false;
+        } else {
+            let theta: Vec<f64> = text
+                .split(',')
+                .take(cells.first().map_or(0, Vec::len))
+                .filter_map(|v| v.parse().ok())
+                .collect();
+            match cells.get(rows) {
+                Some(expected) if *expected == theta => rows += 1,
+                _ => {
+                    return Err(existing(format!(
+                        "row {} is not cell {rows} of this grid (another resolution or scenario?)",
+                        rows + 2
+                    )))
+                }
+            }
+        }
+        good_len += n as u64;
+    }
+    let file = OpenOptions::new()
+        .write(true)
+        .open(out)
+        .map_err(|e| existing(e.to_string()))?;
+    file.set_len(good_len).map_err(|e| existing(e.to_string()))?;
+    Ok(rows)
+}
