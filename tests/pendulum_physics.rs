@@ -219,6 +219,18 @@ fn large_release_conserves_energy_over_ten_seconds() {
         );
         assert!(centred < 1e-3, "{centred}");
     }
+    for base in [point_mass(), rod()] {
+        for dt in [1e-3, 2e-3, 2.5e-3, 3.5e-3, 4e-3, 5e-3, 1e-2] {
+            let s = PendulumSettings { dt, ..base.clone() };
+            let (naive, centred) = energy_error(&s, 2.5);
+            println!(
+                "{:?}, dt = {dt}: {:.4}% centred, {:.4}% same-index",
+                s.mass_model,
+                100.0 * centred,
+                100.0 * naive
+            );
+        }
+    }
 }
 
 #[test]
@@ -231,8 +243,12 @@ fn constant_torque_trajectory_matches_rk4() {
         let mut theta = 0.0_f64;
         let mut prev = 0.0;
         let (mut worst_theta, mut worst_omega) = (0.0_f64, 0.0_f64);
-        for _ in 0..(s.horizon / s.dt).round() as usize {
-            p.step(u, s.dt).unwrap();
+        for k in 0..(s.horizon / s.dt).round() as usize {
+            // ODE's step is Störmer-Verlet with the velocity kept at
+            // mid-step: the first kick carries the impulse of [0, dt/2]
+            // only (as the episode does, see `Swingup`).
+            p.step(if k == 0 { 0.5 * u } else { u }, s.dt).unwrap();
+            let before = reference.0;
             for _ in 0..per_step {
                 reference = reference::rk4(&s, u, reference, s.dt / per_step as f64);
             }
@@ -240,13 +256,16 @@ fn constant_torque_trajectory_matches_rk4() {
             theta += (w - prev + PI).rem_euclid(2.0 * PI) - PI;
             prev = w;
             worst_theta = worst_theta.max((theta - reference.0).abs());
-            worst_omega = worst_omega.max((omega - reference.1).abs());
+            // The velocity ODE keeps is the step's mean velocity: compare
+            // it with the reference's secant over the step.
+            let secant = (reference.0 - before) / s.dt;
+            worst_omega = worst_omega.max((omega - secant).abs());
         }
         println!(
-            "{:?}, u = {u} N m for {} s: max |Δθ| = {worst_theta:.2e} rad, max |Δθ'| = {worst_omega:.2e} rad/s (θ(T) = {:.4})",
+            "{:?}, u = {u} N m for {} s: max |Δθ| = {worst_theta:.2e} rad, max |Δθ' vs secant| = {worst_omega:.2e} rad/s (θ(T) = {:.4})",
             s.mass_model, s.horizon, reference.0
         );
-        assert!(worst_theta < 1e-2 && worst_omega < 2e-2);
+        assert!(worst_theta < 1e-3 && worst_omega < 1e-3);
     }
 }
 
@@ -321,6 +340,35 @@ fn episodes_match_an_independent_rk4_integration() {
             );
         }
     }
+}
+
+#[test]
+fn random_episodes_match_rk4_at_the_default_step() {
+    use rand::Rng;
+    let s = point_mass();
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let mut runner = Swingup::new(s.clone()).unwrap();
+    let (mut worst, mut mismatches, n) = (0.0_f64, 0, 400);
+    for _ in 0..n {
+        let (t1, t2) = (rng.gen_range(0.0..1.5), rng.gen_range(0.0..1.5));
+        let tau = s.draw_torque_max(&mut rng).unwrap();
+        let e = runner
+            .run_with_torque(&BangBang::new(t1, t2).unwrap(), tau)
+            .unwrap();
+        let (cost, reached, _, swings) = reference::episode(&s, t1, t2, tau);
+        worst = worst.max((e.cost / cost - 1.0).abs());
+        if e.reached != reached || e.swings != swings {
+            mismatches += 1;
+            println!("[{t1}, {t2}] τ={tau}: ODE {e:?}, RK4 reached={reached} swings={swings}");
+        }
+    }
+    println!(
+        "{n} random (policy, τ_max) at dt = {}: worst |ΔJ/J| = {:.4}%, reach/swing mismatches {mismatches}",
+        s.dt,
+        100.0 * worst
+    );
+    assert!(worst < 1e-3, "{worst}");
+    assert_eq!(mismatches, 0);
 }
 
 #[test]
@@ -515,4 +563,94 @@ fn bad_policies_and_settings_are_errors_not_panics() {
     let err = toml::from_str::<PendulumSettings>("torque_sd = 0.3").unwrap_err();
     assert!(err.to_string().contains("torque_sd"), "{err}");
     assert!(toml::from_str::<PendulumSettings>("mass_model = \"sphere\"").is_err());
+}
+
+/// Mean, std, reach rate and the swing counts of the reached episodes.
+fn summary(episodes: &[Episode]) -> (f64, f64, f64, Vec<u32>) {
+    let costs: Vec<f64> = episodes.iter().map(|e| e.cost).collect();
+    let (mean, std) = mean_std(&costs);
+    let reached: Vec<u32> = episodes
+        .iter()
+        .filter(|e| e.reached)
+        .map(|e| e.swings)
+        .collect();
+    let rate = reached.len() as f64 / episodes.len() as f64;
+    (mean, std, rate, reached)
+}
+
+#[test]
+fn landscape_has_the_papers_shape() {
+    let s = point_mass();
+    let n = 1000;
+    // The same τ_max draws for every policy (common random numbers).
+    let sample = |t1, t2| {
+        let jobs: Vec<(BangBang, u64)> = (0..n)
+            .map(|i| (BangBang::new(t1, t2).unwrap(), i))
+            .collect();
+        run_many(&s, &jobs).unwrap()
+    };
+    let averse = summary(&sample(0.63, 1.14));
+    let count = |swings: &[u32], k| swings.iter().filter(|&&w| w == k).count();
+    println!(
+        "[0.63, 1.14] over {n} draws: mean J {:.5} (x236 = {:.2}), std {:.5}, reach {:.1}%, reached in 3 swings {}/{}",
+        averse.0,
+        236.0 * averse.0,
+        averse.1,
+        100.0 * averse.2,
+        count(&averse.3, 3),
+        averse.3.len()
+    );
+    // The risk-averse policy: reliable, always three swings.
+    assert!(averse.2 >= 0.98, "reach rate {}", averse.2);
+    assert_eq!(count(&averse.3, 3), averse.3.len());
+
+    for (t1, t2) in [(0.0, 1.0), (1.0, 1.5), (1.03, 1.5)] {
+        let two = summary(&sample(t1, t2));
+        println!(
+            "[{t1}, {t2}] over {n} draws: mean J {:.5} (x236 = {:.2}, {:+.1}% vs [0.63, 1.14]), std {:.5} ({:.1}x), reach {:.1}%, reached in 2 / 3 swings {} / {}",
+            two.0,
+            236.0 * two.0,
+            100.0 * (two.0 / averse.0 - 1.0),
+            two.1,
+            two.1 / averse.1,
+            100.0 * two.2,
+            count(&two.3, 2),
+            count(&two.3, 3)
+        );
+        // Two-swing attempts are risky: at least 3x the cost spread, and
+        // they reach upright less often.
+        assert!(two.1 >= 3.0 * averse.1);
+        assert!(two.2 < averse.2);
+        // They do go up in two swings given a strong actuator.
+        let strong = Swingup::new(s.clone())
+            .unwrap()
+            .run_with_torque(&BangBang::new(t1, t2).unwrap(), 4.6)
+            .unwrap();
+        assert!(strong.reached && strong.swings == 2, "{strong:?}");
+        // Where eq. 20 as written departs from the paper's text (§IV.B says
+        // the two-swing regions have low expected cost): their mean is
+        // higher than the three-swing policy's, as an independent numpy
+        // re-simulation found too (issue #6). Pinned so a change shows.
+        assert!(two.0 > averse.0);
+    }
+
+    // Fig. 4's orderings at τ_max = 3.4, 4.0, 4.6: the risk-averse policy is
+    // cheaper at the two weaker torques, the risk-seeking one at the
+    // strongest.
+    let mut runner = Swingup::new(s.clone()).unwrap();
+    let mut cost = |t1, t2, tau| {
+        runner
+            .run_with_torque(&BangBang::new(t1, t2).unwrap(), tau)
+            .unwrap()
+            .cost
+    };
+    for (tau, averse_cheaper) in [(3.4, true), (4.0, true), (4.6, false)] {
+        let (a, r) = (cost(0.63, 1.14, tau), cost(1.03, 1.5, tau));
+        println!(
+            "τ = {tau}: J(averse) = {a:.5} (x236 = {:.1}), J(seeking) = {r:.5} (x236 = {:.1})",
+            236.0 * a,
+            236.0 * r
+        );
+        assert_eq!(a < r, averse_cheaper);
+    }
 }

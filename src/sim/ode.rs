@@ -164,6 +164,17 @@ impl World {
         })
     }
 
+    /// Sets the global error reduction parameter: the fraction of a joint's
+    /// position error corrected in the next step (ODE's default 0.2).
+    pub fn set_erp(&mut self, erp: f64) -> Result<(), SimError> {
+        if !(0.0..=1.0).contains(&erp) {
+            return Err(SimError::Invalid(format!("ERP {erp} outside [0, 1]")));
+        }
+        // SAFETY: self.raw is a live world.
+        unsafe { sys::dWorldSetERP(self.raw, erp) };
+        Ok(())
+    }
+
     /// Adds a body at `position` (its centre of mass), at rest.
     pub fn add_body(&mut self, mass: MassProperties, position: [f64; 3]) -> Result<Body, SimError> {
         if !(mass.mass > 0.0) || mass.inertia.iter().any(|v| !v.is_finite()) {

@@ -11,18 +11,25 @@
 //!   upright, how many swings it took), with [`run_many`] for a batch over
 //!   rayon's threads.
 //!
-//! # Step size
+//! # Step size and accuracy
 //!
-//! ODE's `dWorldStep` is semi-implicit (symplectic) Euler: first order in
-//! the step. The default `dt = 1 ms` keeps eq. 20's cost within about 0.1%
-//! of a fixed-step RK4 integration of `θ'' = (u − m g l_c sin θ)/I` at
-//! `h = 10⁻⁴ s` for typical policies, and the energy of a free swing from
-//! 2.5 rad within 0.1% over 10 s (`tests/pendulum_physics.rs`,
-//! `/work/notes/6.md`). Two details keep the error at the step's order:
-//! the torque applied over a step is the policy's *mean* torque over it (so
-//! a switch inside a step counts by the fraction of the step it covers),
-//! and the moment the pendulum comes within the termination angle is
-//! interpolated linearly inside the last step.
+//! ODE's `dWorldStep` kicks the velocity with the step's forces, then moves
+//! the position with the new velocity (semi-implicit Euler). Read with the
+//! velocity belonging to mid-step, that is Störmer-Verlet, second order in
+//! the positions, provided the kick at `t` carries the impulse of
+//! `[t − dt/2, t + dt/2]`; [`Swingup`] applies exactly that (so a torque
+//! switch inside a window counts by the fraction it covers), sets the
+//! hinge's error reduction to [`HINGE_ERP`], and interpolates the moment
+//! `α` crosses the termination angle inside the step.
+//!
+//! The default `dt = 4 ms` (875 steps for T = 3.5 s) was chosen by
+//! `tests/pendulum_physics.rs` against an independent RK4 integration of
+//! `θ'' = (u − m g l_c sin θ)/I` at `h = 10⁻⁴ s`: eq. 20's cost agrees
+//! within 0.006% on 400 random (policy, τ_max) pairs and within 0.021%
+//! (uniform rod) on 10 fixed ones, with the same reach and swing counts;
+//! the energy of a free swing from 2.5 rad stays within 0.033% (point mass)
+//! and 0.068% (rod) over 10 s, where 5 ms would give 0.11% for the rod.
+//! Numbers and commands: `/work/notes/6.md`.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -37,6 +44,13 @@ use super::ode::{Body, Hinge, MassProperties, SimError, World};
 pub const ANGLE_WEIGHT: f64 = 0.01;
 /// Weight of the effort term `0.0001 u(t)²` of eq. 20 (per N² m² s).
 pub const EFFORT_WEIGHT: f64 = 0.0001;
+/// ODE's error reduction parameter for the pendulum's world: the hinge's
+/// position error is corrected fully in the next step. ODE's default (0.2)
+/// leaves the drift of each step to linger, which measured as an O(dt)
+/// energy error (0.70% over 10 s at dt = 5 ms, vs 0.05% with 1.0); the
+/// manual's caution about ERP = 1 concerns approximate (iterative or
+/// many-joint) solves, not one hinge under `dWorldStep`.
+pub const HINGE_ERP: f64 = 1.0;
 /// The box of each switching time `t₁, t₂` (s), from §IV.B.
 pub const SWITCH_BOUNDS: [f64; 2] = [0.0, 1.5];
 
@@ -59,7 +73,9 @@ pub enum Stepper {
     /// `dWorldStep`: the exact (Dantzig LCP) constraint solver.
     #[default]
     Exact,
-    /// `dWorldQuickStep`: the iterative solver.
+    /// `dWorldQuickStep`: the iterative solver. Same results to 1e-11 for
+    /// this one-hinge model but about 2x slower per step (measured in
+    /// `benches/pendulum.rs`), so not the default.
     Quick,
 }
 
@@ -83,7 +99,7 @@ pub struct PendulumSettings {
     /// The episode ends (and eq. 20's integral stops) once the angle from
     /// upright `α` falls below this (rad).
     pub termination_angle: f64,
-    /// ODE step (s); see the module docs for why 1 ms.
+    /// ODE step (s); see the module docs for why 4 ms.
     pub dt: f64,
     /// Gravitational acceleration (m/s²).
     pub gravity: f64,
@@ -101,7 +117,7 @@ impl Default for PendulumSettings {
             mass_model: MassModel::PointMass,
             horizon: 3.5,
             termination_angle: 0.1,
-            dt: 1e-3,
+            dt: 4e-3,
             gravity: 9.81,
             stepper: Stepper::Exact,
         }
@@ -249,12 +265,11 @@ impl BangBang {
         }
     }
 
-    /// The mean of [`BangBang::direction`] over `[a, b]` (`a < b`): the
-    /// torque ODE should apply over a step, so that a switch inside the step
-    /// counts by the fraction it covers.
-    pub fn mean_direction(&self, a: f64, b: f64) -> f64 {
+    /// `∫ₐᵇ direction(t) dt` (`a ≤ b`): with it a switch inside a step
+    /// counts by the fraction of the step it covers.
+    pub fn integral(&self, a: f64, b: f64) -> f64 {
         let reversed = (b.min(self.t1 + self.t2) - a.max(self.t1)).max(0.0);
-        1.0 - 2.0 * reversed / (b - a)
+        (b - a) - 2.0 * reversed
     }
 }
 
@@ -276,6 +291,7 @@ impl Pendulum {
     pub fn new(settings: &PendulumSettings) -> Result<Self, PendulumError> {
         settings.validate()?;
         let mut world = World::new(settings.gravity)?;
+        world.set_erp(HINGE_ERP)?;
         let (m, l) = (settings.mass, settings.length);
         // The ODE body sits at l/2 for both models. Only its mass moment
         // `m_b d` (gravity) and its inertia about the hinge `m_b d² + I_c`
@@ -393,7 +409,8 @@ pub struct TracePoint {
     pub t: f64,
     /// Angle from hanging down, unwrapped (rad): ±π is upright.
     pub theta: f64,
-    /// Angular velocity (rad/s).
+    /// Angular velocity (rad/s): ODE's, i.e. the mean over the step that
+    /// ended at `t` (0 at `t = 0`).
     pub omega: f64,
     /// Angle from upright `α ∈ [0, π]` (rad).
     pub alpha: f64,
@@ -487,8 +504,18 @@ impl Swingup {
             let t0 = k as f64 * dt;
             let t1 = ((k + 1) as f64 * dt).min(horizon);
             let h = t1 - t0;
-            self.model
-                .step(torque_max * policy.mean_direction(t0, t1), h)?;
+            if h <= 0.0 {
+                break;
+            }
+            // ODE's step kicks the velocity with the forces at the step's
+            // start, then drifts the position with the new velocity: the
+            // velocity it keeps is the one of mid-step (Störmer-Verlet), so
+            // the kick at t0 stands for the impulse over [t0 - dt/2, t0 + dt/2]
+            // (none before t = 0). Starting hanging at rest, gravity exerts
+            // no torque at t = 0, so no half-kick start is needed.
+            let window = (t0 - 0.5 * dt).max(0.0)..(t0 + 0.5 * dt).min(horizon);
+            let impulse = torque_max * policy.integral(window.start, window.end);
+            self.model.step(impulse / h, h)?;
             let (new_wrapped, new_omega) = self.model.angle();
             if !(new_wrapped.is_finite() && new_omega.is_finite()) {
                 return Err(PendulumError::Diverged(t1));

@@ -65,6 +65,7 @@ extern "C" {
     pub fn dWorldCreate() -> dWorldID;
     pub fn dWorldDestroy(world: dWorldID);
     pub fn dWorldSetGravity(world: dWorldID, x: dReal, y: dReal, z: dReal);
+    pub fn dWorldSetERP(world: dWorldID, erp: dReal);
     pub fn dWorldStep(world: dWorldID, stepsize: dReal) -> c_int;
     pub fn dWorldQuickStep(world: dWorldID, stepsize: dReal) -> c_int;
     pub fn dWorldSetStepThreadingImplementation(
