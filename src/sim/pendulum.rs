@@ -74,7 +74,7 @@ pub enum Stepper {
     #[default]
     Exact,
     /// `dWorldQuickStep`: the iterative solver. Same results to 1e-11 for
-    /// this one-hinge model but about 2x slower per step (measured in
+    /// this one-hinge model but 2-3x slower per step (measured in
     /// `benches/pendulum.rs`), so not the default.
     Quick,
 }
@@ -328,11 +328,21 @@ impl Pendulum {
     }
 
     /// Puts the pendulum at angle `theta` (rad from hanging down) turning at
-    /// `omega` (rad/s).
+    /// `omega` (rad/s). ODE takes this velocity as the one of the step just
+    /// before (mid-step, in the Störmer-Verlet reading of the module docs);
+    /// from hanging down, where gravity exerts no torque, a first kick of
+    /// half the step's torque makes the start second order ([`Swingup`]
+    /// does this).
     pub fn set_state(&mut self, theta: f64, omega: f64) -> Result<(), PendulumError> {
+        if !(theta.is_finite() && omega.is_finite()) {
+            return Err(PendulumError::Sim(SimError::Invalid(format!(
+                "pendulum state theta = {theta}, omega = {omega}"
+            ))));
+        }
         let (s, c) = theta.sin_cos();
         let (sh, ch) = (theta / 2.0).sin_cos();
-        // A rotation by θ about +y carries (0, 0, −l_c) to (−l_c sin θ, 0, −l_c cos θ).
+        // A rotation by θ about +y carries the body's centre (0, 0, −d) to
+        // (−d sin θ, 0, −d cos θ).
         self.world.set_pose(
             self.body,
             [-self.com * s, 0.0, -self.com * c],
