@@ -2,10 +2,12 @@
 //! grid` and of every pendulum trial) with both ODE solvers, and the bare
 //! ODE step. At the default `dt` = 4 ms an episode that runs to the horizon
 //! takes 875 steps; the risk-averse policy stops at about 2.94 s (735
-//! steps). µs per step = episode time / steps.
+//! steps). µs per step = episode time / steps. `run_many_grid_400` is one
+//! draw on each cell of Fig. 2's 20×20 grid over rayon's threads: the
+//! throughput `vbo grid` can expect (×100 for the whole figure).
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use vbo::sim::pendulum::{BangBang, Pendulum, PendulumSettings, Stepper, Swingup};
+use vbo::sim::pendulum::{run_many, BangBang, Pendulum, PendulumSettings, Stepper, Swingup};
 
 fn benches(c: &mut Criterion) {
     // [1.5, 0.2] at τ = 4 never reaches upright: every step runs.
@@ -31,5 +33,22 @@ fn benches(c: &mut Criterion) {
     }
 }
 
-criterion_group!(pendulum, benches);
+fn grid(c: &mut Criterion) {
+    let settings = PendulumSettings::default();
+    let cell = |i: u32| 1.5 * f64::from(i) / 19.0;
+    let jobs: Vec<(BangBang, u64)> = (0..400)
+        .map(|k| {
+            let policy = BangBang::new(cell(k / 20), cell(k % 20)).expect("valid policy");
+            (policy, u64::from(k))
+        })
+        .collect();
+    let mut group = c.benchmark_group("grid");
+    group.sample_size(10);
+    group.bench_function("run_many_grid_400", |b| {
+        b.iter(|| run_many(&settings, &jobs).expect("runs"))
+    });
+    group.finish();
+}
+
+criterion_group!(pendulum, benches, grid);
 criterion_main!(pendulum);
