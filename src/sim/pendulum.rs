@@ -75,7 +75,10 @@ pub enum Stepper {
     Exact,
     /// `dWorldQuickStep`: the iterative solver. Same results to 1e-11 for
     /// this one-hinge model but 2-3x slower per step (measured in
-    /// `benches/pendulum.rs`), so not the default.
+    /// `benches/pendulum.rs`), and not bit-reproducible across worker
+    /// counts: its warm start carries over from the previous episode run on
+    /// the same world (measured: costs differing in the 15th digit). Not the
+    /// default.
     Quick,
 }
 
