@@ -7,6 +7,7 @@
 //! criteria then pick a risk-averse, neutral or risk-seeking policy at
 //! runtime with no new trials.
 
+pub mod acquisition;
 pub mod optim;
 pub mod sim;
 pub mod surrogate;

@@ -1,0 +1,178 @@
+//! Maximizing a criterion over the policy box (Algorithm 1's
+//! `argmax_θ S(θ)`), and the runtime risk adjustment: a CB-maximizing policy
+//! per κ with no new trials (eq. 19, section III.B).
+//!
+//! SLSQP runs from uniformly random starts (25 in the paper) plus the
+//! [`BEST_STARTS`] evaluated policies that score best, all inside the box
+//! and the linear constraints `A z ≤ b` of the model-space problem. EI is
+//! maximized through `ln EI` ([`Acquisition::objective`]), which keeps a
+//! slope where EI itself underflows, so starts far from the data still move.
+
+use rand::Rng;
+
+use super::{Acquisition, AcquisitionError, Criterion};
+use crate::optim::{self, OptimError, Slsqp};
+use crate::surrogate::Surrogate;
+
+/// How many of the best-scoring evaluated policies are added as starts.
+pub const BEST_STARTS: usize = 3;
+
+/// The outcome of [`maximize`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Choice {
+    /// The maximizing policy, in model space.
+    pub z: Vec<f64>,
+    /// The criterion's value there (EI in model cost units, or CB).
+    pub score: f64,
+    /// What was maximized: `ln EI` for EI and ERI, CB for CB.
+    pub objective: f64,
+    /// How many SLSQP starts ran (evaluated policies plus random).
+    pub starts: usize,
+    /// How many of them failed (an error or an infeasible end point).
+    pub failed: usize,
+}
+
+/// One CB selection of [`select_cb`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Selection {
+    pub kappa: f64,
+    /// The CB-maximizing policy, in model space.
+    pub z: Vec<f64>,
+    /// `E[Ĵ*] = a*` there, in model space.
+    pub mean: f64,
+    /// `s* = √V[Ĵ*]` there, in model space.
+    pub std: f64,
+    /// `CB = −mean − κ std`.
+    pub score: f64,
+    /// How many starts failed.
+    pub failed: usize,
+}
+
+/// Maximizes `criterion` on `surrogate` over `problem` (model-space box and
+/// linear constraints) from `restarts` uniformly random starts drawn from
+/// `rng` plus the [`BEST_STARTS`] best evaluated policies.
+pub fn maximize<R: Rng + ?Sized>(
+    surrogate: &dyn Surrogate,
+    criterion: &Criterion,
+    problem: &Slsqp,
+    restarts: usize,
+    rng: &mut R,
+) -> Result<Choice, AcquisitionError> {
+    check_problem(surrogate, problem)?;
+    let acquisition = Acquisition::new(surrogate, criterion)?;
+    let random = random_starts(problem, restarts, rng)?;
+    run(&acquisition, problem, &random, rng)
+}
+
+/// For each κ, the policy maximizing CB (eq. 19) and its predicted mean and
+/// std, all in model space. Every κ uses the same random starts, so the
+/// selections differ only through κ.
+pub fn select_cb<R: Rng + ?Sized>(
+    surrogate: &dyn Surrogate,
+    problem: &Slsqp,
+    kappas: &[f64],
+    restarts: usize,
+    rng: &mut R,
+) -> Result<Vec<Selection>, AcquisitionError> {
+    check_problem(surrogate, problem)?;
+    let random = random_starts(problem, restarts, rng)?;
+    kappas
+        .iter()
+        .map(|&kappa| {
+            let acquisition = Acquisition::new(surrogate, &Criterion::Cb { kappa })?;
+            let choice = run(&acquisition, problem, &random, rng)?;
+            let p = surrogate.predict(&choice.z);
+            Ok(Selection {
+                kappa,
+                mean: p.mean(),
+                std: p.variance().max(0.0).sqrt(),
+                score: choice.score,
+                failed: choice.failed,
+                z: choice.z,
+            })
+        })
+        .collect()
+}
+
+fn check_problem(surrogate: &dyn Surrogate, problem: &Slsqp) -> Result<(), AcquisitionError> {
+    if problem.dim() != surrogate.dim() {
+        return Err(AcquisitionError::Dimension {
+            what: "the optimization problem",
+            expected: surrogate.dim(),
+            got: problem.dim(),
+        });
+    }
+    Ok(())
+}
+
+fn random_starts<R: Rng + ?Sized>(
+    problem: &Slsqp,
+    restarts: usize,
+    rng: &mut R,
+) -> Result<Vec<Vec<f64>>, AcquisitionError> {
+    if restarts > 0
+        && problem
+            .lower()
+            .iter()
+            .chain(problem.upper())
+            .any(|v| !v.is_finite())
+    {
+        return Err(OptimError::InvalidProblem("random starts need a finite box".to_owned()).into());
+    }
+    Ok((0..restarts)
+        .map(|_| optim::uniform_start(problem, rng))
+        .collect())
+}
+
+/// SLSQP from the best evaluated policies, then from `random`.
+fn run<R: Rng + ?Sized>(
+    acquisition: &Acquisition<'_>,
+    problem: &Slsqp,
+    random: &[Vec<f64>],
+    rng: &mut R,
+) -> Result<Choice, AcquisitionError> {
+    let mut starts = best_evaluated(acquisition, problem);
+    starts.extend_from_slice(random);
+    let negated = |z: &[f64], g: &mut [f64]| match acquisition.objective(z, g) {
+        Ok(value) => {
+            g.iter_mut().for_each(|g| *g = -*g);
+            -value
+        }
+        // NaN makes optim stop this start and count it as failed.
+        Err(_) => f64::NAN,
+    };
+    let outcome = optim::multistart(problem, negated, &starts, 0, rng)?;
+    let z = outcome.best.x;
+    Ok(Choice {
+        score: acquisition.score(&z)?,
+        objective: -outcome.best.value,
+        z,
+        starts: outcome.starts,
+        failed: outcome.failed,
+    })
+}
+
+/// The feasible evaluated policies with the highest objective, best first
+/// (ties to the earlier row), at most [`BEST_STARTS`].
+fn best_evaluated(acquisition: &Acquisition<'_>, problem: &Slsqp) -> Vec<Vec<f64>> {
+    let mut scratch = vec![0.0; problem.dim()];
+    let mut ranked: Vec<(f64, &Vec<f64>)> = acquisition
+        .surrogate()
+        .training_inputs()
+        .iter()
+        .filter(|z| z.len() == problem.dim() && problem.violation(z) <= 0.0)
+        .filter_map(|z| {
+            acquisition
+                .objective(z, &mut scratch)
+                .ok()
+                .filter(|v| v.is_finite())
+                .map(|v| (v, z))
+        })
+        .collect();
+    ranked.sort_by(|a, b| b.0.total_cmp(&a.0));
+    ranked
+        .into_iter()
+        .take(BEST_STARTS)
+        .map(|(_, z)| z.clone())
+        .collect()
+}

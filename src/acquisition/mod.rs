@@ -1,0 +1,390 @@
+//! Acquisition: how good a policy would be to try next (expected
+//! improvement, eq. 5 and 12-14; expected risk improvement) or to run (the
+//! confidence bound of eq. 19), scored on a [`Surrogate`] in model space.
+//!
+//! A [`Criterion`] is a closed set of settings; [`Acquisition`] binds one to
+//! a fitted surrogate (finding `μ_best`, building the quadrature rule) and
+//! scores policies with analytic gradients in `z`; [`maximize`] and
+//! [`select_cb`] search the box with SLSQP from random restarts.
+//!
+//! Scale: `ξ` and `ξ₀` are in units of the cost kernel's signal std σ_f
+//! ([`Surrogate::cost_signal_std`]), so the same setting means the same on
+//! any cost scale. The `κ (s_best − s*)` part of ERI is already in cost
+//! units and is not scaled.
+
+mod improvement;
+mod maximize;
+mod quadrature;
+
+pub use improvement::{log_expected_improvement, psi, LogImprovement, Psi};
+pub use maximize::{maximize, select_cb, Choice, Selection, BEST_STARTS};
+pub use quadrature::HermiteRule;
+
+use crate::optim::OptimError;
+use crate::surrogate::{Prediction, PredictionGradient, Surrogate};
+
+/// The default Gauss-Hermite node count for the VHGP EI and ERI: the
+/// smallest count in `tests/acquisition_ei.rs`'s sweep (8 to 200) that
+/// matches a brute-force integral of eq. 12 to 1e-6 relative over its whole
+/// grid (749 points, EI from 1.4e-8 to 10, σ*² up to 4): 2.8e-7 measured.
+/// 64 nodes reach 1.4e-6, 32 nodes 6.7e-4; the worst case is always the
+/// bimodal integrand at m = −3, c*² = 0.3, μ* = −8, σ*² = 4.
+pub const DEFAULT_NODES: usize = 80;
+
+/// What to maximize, with its settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Criterion {
+    /// Closed-form EI of the homoscedastic GP (eq. 5), with
+    /// `s² = c*² + e^{μ*}` (the GP's `μ* = ln σ_n²`, `σ*² = 0`; on a VHGP
+    /// this is the plug-in EI that ignores `σ*²`).
+    GpEi { xi: f64 },
+    /// EI of the VHGP's non-Gaussian predictive (eq. 12), by `nodes`-point
+    /// Gauss-Hermite quadrature (eq. 13).
+    VhgpEi { xi: f64, nodes: usize },
+    /// The confidence bound `−E[Ĵ*] − κ s*` (eq. 19), `s*² = V[Ĵ*]`:
+    /// `κ > 0` risk-averse, `κ < 0` risk-seeking.
+    Cb { kappa: f64 },
+    /// Expected risk improvement: the VHGP EI (eq. 12) with
+    /// `ξ = κ (s_best − s*) + ξ₀`, `μ_best` and `s_best` at the evaluated
+    /// policy minimizing `μ + κ s`. At `κ = 0` it is [`Criterion::VhgpEi`].
+    Eri { kappa: f64, xi0: f64, nodes: usize },
+}
+
+impl Criterion {
+    /// VHGP EI with [`DEFAULT_NODES`].
+    pub fn vhgp_ei(xi: f64) -> Self {
+        Self::VhgpEi {
+            xi,
+            nodes: DEFAULT_NODES,
+        }
+    }
+
+    /// ERI with [`DEFAULT_NODES`].
+    pub fn eri(kappa: f64, xi0: f64) -> Self {
+        Self::Eri {
+            kappa,
+            xi0,
+            nodes: DEFAULT_NODES,
+        }
+    }
+
+    /// The criterion's name, for messages.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::GpEi { .. } => "GP EI",
+            Self::VhgpEi { .. } => "VHGP EI",
+            Self::Cb { .. } => "CB",
+            Self::Eri { .. } => "ERI",
+        }
+    }
+
+    fn check(&self) -> Result<(), AcquisitionError> {
+        let finite = |setting: &'static str, value: f64| {
+            if value.is_finite() {
+                Ok(())
+            } else {
+                Err(AcquisitionError::InvalidSetting {
+                    criterion: self.name(),
+                    setting,
+                    value,
+                })
+            }
+        };
+        match *self {
+            Self::GpEi { xi } | Self::VhgpEi { xi, .. } => finite("xi", xi),
+            Self::Cb { kappa } => finite("kappa", kappa),
+            Self::Eri { kappa, xi0, .. } => finite("kappa", kappa).and(finite("xi0", xi0)),
+        }
+    }
+}
+
+/// Why a criterion cannot be scored or maximized.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum AcquisitionError {
+    #[error("{criterion}: {setting} must be finite, got {value}")]
+    InvalidSetting {
+        criterion: &'static str,
+        setting: &'static str,
+        value: f64,
+    },
+    #[error("a Gauss-Hermite rule needs 2 to {max} nodes, got {nodes}")]
+    NodeCount { nodes: usize, max: usize },
+    #[error("{criterion} needs μ_best, but the surrogate has no evaluated policies")]
+    NoEvaluations { criterion: &'static str },
+    #[error("the cost signal std σ_f must be finite and positive, got {0}")]
+    SignalStd(f64),
+    #[error("{what} has {got} coordinates, the surrogate has {expected}")]
+    Dimension {
+        what: &'static str,
+        expected: usize,
+        got: usize,
+    },
+    #[error("the surrogate predicted a non-finite {quantity} at z = {at:?}")]
+    NonFinitePrediction {
+        quantity: &'static str,
+        at: Vec<f64>,
+    },
+    #[error("maximizing the acquisition failed: {0}")]
+    Optim(#[from] OptimError),
+}
+
+/// The evaluated policy that sets the bar: `μ_best` (and `s_best` for ERI).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Incumbent {
+    /// Its row in [`Surrogate::training_inputs`].
+    pub index: usize,
+    /// `μ_best`: its predicted mean `a`.
+    pub mean: f64,
+    /// `s_best`: its predicted std `√V[Ĵ]`.
+    pub std: f64,
+}
+
+/// What a criterion needs beyond the surrogate, computed once.
+#[derive(Debug, Clone)]
+enum Prepared {
+    /// EI and ERI: margin `m = μ_best − a* + κ (s_best − s*) + ξ σ_f`
+    /// (κ = 0 for EI), integrated with `rule`.
+    Improvement {
+        rule: HermiteRule,
+        incumbent: Incumbent,
+        kappa: f64,
+        xi: f64,
+        /// False for the GP EI, which integrates at `σ*² = 0`.
+        noise_var: bool,
+    },
+    /// CB: `−a* − κ s*`.
+    Bound { kappa: f64 },
+}
+
+/// A criterion bound to a surrogate: scores policies in model space.
+pub struct Acquisition<'s> {
+    surrogate: &'s dyn Surrogate,
+    criterion: Criterion,
+    prepared: Prepared,
+}
+
+impl<'s> Acquisition<'s> {
+    /// Checks the settings, finds the incumbent among the evaluated
+    /// policies and builds the quadrature rule.
+    pub fn new(surrogate: &'s dyn Surrogate, criterion: &Criterion) -> Result<Self, AcquisitionError> {
+        criterion.check()?;
+        let improvement = |rule: HermiteRule, kappa: f64, xi: f64, noise_var: bool| {
+            let sigma_f = surrogate.cost_signal_std();
+            if !(sigma_f.is_finite() && sigma_f > 0.0) {
+                return Err(AcquisitionError::SignalStd(sigma_f));
+            }
+            Ok(Prepared::Improvement {
+                rule,
+                incumbent: incumbent(surrogate, kappa, criterion.name())?,
+                kappa,
+                xi: xi * sigma_f,
+                noise_var,
+            })
+        };
+        let prepared = match *criterion {
+            Criterion::GpEi { xi } => improvement(HermiteRule::point(), 0.0, xi, false)?,
+            Criterion::VhgpEi { xi, nodes } => improvement(HermiteRule::new(nodes)?, 0.0, xi, true)?,
+            Criterion::Eri { kappa, xi0, nodes } => {
+                improvement(HermiteRule::new(nodes)?, kappa, xi0, true)?
+            }
+            Criterion::Cb { kappa } => Prepared::Bound { kappa },
+        };
+        Ok(Self {
+            surrogate,
+            criterion: *criterion,
+            prepared,
+        })
+    }
+
+    /// The criterion being scored.
+    pub fn criterion(&self) -> &Criterion {
+        &self.criterion
+    }
+
+    /// The surrogate being scored on.
+    pub fn surrogate(&self) -> &'s dyn Surrogate {
+        self.surrogate
+    }
+
+    /// `μ_best` (and `s_best`) for EI and ERI; `None` for CB.
+    pub fn incumbent(&self) -> Option<Incumbent> {
+        match &self.prepared {
+            Prepared::Improvement { incumbent, .. } => Some(*incumbent),
+            Prepared::Bound { .. } => None,
+        }
+    }
+
+    /// The criterion's value at `z`: EI (in model cost units, possibly
+    /// underflowed to 0 far from the data) or CB.
+    pub fn score(&self, z: &[f64]) -> Result<f64, AcquisitionError> {
+        self.score_with_gradient(z).map(|(value, _)| value)
+    }
+
+    /// The criterion's value at `z` and its gradient in `z`.
+    pub fn score_with_gradient(&self, z: &[f64]) -> Result<(f64, Vec<f64>), AcquisitionError> {
+        let mut gradient = vec![0.0; z.len()];
+        let objective = self.objective(z, &mut gradient)?;
+        match self.prepared {
+            Prepared::Improvement { .. } => {
+                let value = objective.exp();
+                gradient.iter_mut().for_each(|g| *g *= value);
+                Ok((value, gradient))
+            }
+            Prepared::Bound { .. } => Ok((objective, gradient)),
+        }
+    }
+
+    /// What [`maximize`] maximizes, with its gradient written to
+    /// `gradient`: `ln EI` for EI and ERI (same maximizer, but it stays
+    /// finite and sloped where EI underflows), CB itself for CB.
+    pub fn objective(&self, z: &[f64], gradient: &mut [f64]) -> Result<f64, AcquisitionError> {
+        let dim = self.surrogate.dim();
+        for (what, got) in [("the point", z.len()), ("the gradient buffer", gradient.len())] {
+            if got != dim {
+                return Err(AcquisitionError::Dimension {
+                    what,
+                    expected: dim,
+                    got,
+                });
+            }
+        }
+        let (p, dp) = self.surrogate.predict_with_gradient(z);
+        check_prediction(&p, Some(&dp), z, dim)?;
+        match &self.prepared {
+            Prepared::Bound { kappa } => {
+                let (s, ds) = std_with_gradient(&p, &dp);
+                for (g, (da, ds)) in gradient.iter_mut().zip(dp.latent_mean.iter().zip(&ds)) {
+                    *g = -da - kappa * ds;
+                }
+                Ok(-p.latent_mean - kappa * s)
+            }
+            Prepared::Improvement {
+                rule,
+                incumbent,
+                kappa,
+                xi,
+                noise_var,
+            } => {
+                let (s, ds) = std_with_gradient(&p, &dp);
+                let margin = incumbent.mean - p.latent_mean + kappa * (incumbent.std - s) + xi;
+                let noise_log_var = if *noise_var { p.noise_log_var } else { 0.0 };
+                let ln = log_expected_improvement(
+                    margin,
+                    p.latent_var,
+                    p.noise_log_mean,
+                    noise_log_var,
+                    rule,
+                );
+                let d_noise_log_var = if *noise_var { ln.d_noise_log_var } else { 0.0 };
+                for (d, g) in gradient.iter_mut().enumerate() {
+                    let d_margin = -dp.latent_mean[d] - kappa * ds[d];
+                    *g = ln.d_margin * d_margin
+                        + ln.d_latent_var * dp.latent_var[d]
+                        + ln.d_noise_log_mean * dp.noise_log_mean[d]
+                        + d_noise_log_var * dp.noise_log_var[d];
+                }
+                Ok(ln.ln)
+            }
+        }
+    }
+}
+
+/// `s* = √V[Ĵ*]` with `V = c*² + exp(μ* + σ*²/2)` (negative variances from
+/// round-off count as zero) and its gradient.
+fn std_with_gradient(p: &Prediction, dp: &PredictionGradient) -> (f64, Vec<f64>) {
+    let noise = (p.noise_log_mean + 0.5 * p.noise_log_var.max(0.0)).exp();
+    let s = (p.latent_var.max(0.0) + noise).sqrt();
+    let use_c2 = if p.latent_var >= 0.0 { 1.0 } else { 0.0 };
+    let use_s2 = if p.noise_log_var >= 0.0 { 0.5 } else { 0.0 };
+    let gradient = (0..dp.latent_mean.len())
+        .map(|d| {
+            if s > 0.0 {
+                (use_c2 * dp.latent_var[d]
+                    + noise * (dp.noise_log_mean[d] + use_s2 * dp.noise_log_var[d]))
+                    / (2.0 * s)
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    (s, gradient)
+}
+
+/// The evaluated policy minimizing `a + κ s` (ties to the first).
+fn incumbent(
+    surrogate: &dyn Surrogate,
+    kappa: f64,
+    criterion: &'static str,
+) -> Result<Incumbent, AcquisitionError> {
+    let dim = surrogate.dim();
+    let mut best: Option<(f64, Incumbent)> = None;
+    for (index, z) in surrogate.training_inputs().iter().enumerate() {
+        if z.len() != dim {
+            return Err(AcquisitionError::Dimension {
+                what: "an evaluated policy",
+                expected: dim,
+                got: z.len(),
+            });
+        }
+        let p = surrogate.predict(z);
+        check_prediction(&p, None, z, dim)?;
+        let std = p.variance().max(0.0).sqrt();
+        let rank = p.latent_mean + kappa * std;
+        if best.as_ref().is_none_or(|(r, _)| rank < *r) {
+            best = Some((
+                rank,
+                Incumbent {
+                    index,
+                    mean: p.latent_mean,
+                    std,
+                },
+            ));
+        }
+    }
+    best.map(|(_, i)| i)
+        .ok_or(AcquisitionError::NoEvaluations { criterion })
+}
+
+fn check_prediction(
+    p: &Prediction,
+    dp: Option<&PredictionGradient>,
+    z: &[f64],
+    dim: usize,
+) -> Result<(), AcquisitionError> {
+    let fail = |quantity| {
+        Err(AcquisitionError::NonFinitePrediction {
+            quantity,
+            at: z.to_vec(),
+        })
+    };
+    for (quantity, value) in [
+        ("latent mean", p.latent_mean),
+        ("latent variance", p.latent_var),
+        ("noise log mean", p.noise_log_mean),
+        ("noise log variance", p.noise_log_var),
+    ] {
+        if !value.is_finite() {
+            return fail(quantity);
+        }
+    }
+    if let Some(dp) = dp {
+        for (quantity, g) in [
+            ("latent mean gradient", &dp.latent_mean),
+            ("latent variance gradient", &dp.latent_var),
+            ("noise log mean gradient", &dp.noise_log_mean),
+            ("noise log variance gradient", &dp.noise_log_var),
+        ] {
+            if g.len() != dim {
+                return Err(AcquisitionError::Dimension {
+                    what: "a prediction gradient",
+                    expected: dim,
+                    got: g.len(),
+                });
+            }
+            if g.iter().any(|v| !v.is_finite()) {
+                return fail(quantity);
+            }
+        }
+    }
+    Ok(())
+}

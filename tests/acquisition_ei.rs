@@ -1,0 +1,328 @@
+//! Expected improvement: Gauss-Hermite quadrature of eq. 12-13 against a
+//! brute-force adaptive integral, gradients (eq. 14) against finite
+//! differences, the GP limit, positivity, and ERI = EI at κ = 0.
+
+#[allow(dead_code)]
+mod support;
+
+use proptest::prelude::*;
+use vbo::acquisition::{
+    log_expected_improvement, psi, Acquisition, Criterion, HermiteRule, DEFAULT_NODES,
+};
+
+/// Standard normal density.
+fn pdf(u: f64) -> f64 {
+    (-0.5 * u * u).exp() / (2.0 * std::f64::consts::PI).sqrt()
+}
+
+/// ψ(u) = u Φ(u) + φ(u) by the textbook formula (independent of the
+/// library's continued fraction). Its relative error grows like ε u², which
+/// is harmless inside an integral whose total is at least 1e-8.
+fn psi_direct(u: f64) -> f64 {
+    let cdf = 0.5 * libm::erfc(-u / std::f64::consts::SQRT_2);
+    (u * cdf + pdf(u)).max(0.0)
+}
+
+/// Adaptive Simpson on [a, b] to absolute tolerance `tol`.
+fn simpson(f: &dyn Fn(f64) -> f64, a: f64, b: f64, tol: f64) -> f64 {
+    #[allow(clippy::too_many_arguments)]
+    fn step(f: &dyn Fn(f64) -> f64, a: f64, b: f64, fa: f64, fm: f64, fb: f64, whole: f64, tol: f64, depth: u32) -> f64 {
+        let m = 0.5 * (a + b);
+        let (lm, rm) = (0.5 * (a + m), 0.5 * (m + b));
+        let (flm, frm) = (f(lm), f(rm));
+        let left = (m - a) / 6.0 * (fa + 4.0 * flm + fm);
+        let right = (b - m) / 6.0 * (fm + 4.0 * frm + fb);
+        let delta = left + right - whole;
+        // Stop at the tolerance, at round-off level, or at the depth limit.
+        if depth == 0 || delta.abs() <= 15.0 * tol || delta.abs() <= 1e-15 * (left + right).abs() {
+            left + right + delta / 15.0
+        } else {
+            step(f, a, m, fa, flm, fm, left, 0.5 * tol, depth - 1)
+                + step(f, m, b, fm, frm, fb, right, 0.5 * tol, depth - 1)
+        }
+    }
+    let (fa, fm, fb) = (f(a), f(0.5 * (a + b)), f(b));
+    let whole = (b - a) / 6.0 * (fa + 4.0 * fm + fb);
+    step(f, a, b, fa, fm, fb, whole, tol, 30)
+}
+
+/// ∫ f over [a, b] in `panels` equal panels, each adaptive, to `rel` of the
+/// total (estimated from a first pass).
+fn integrate(f: &dyn Fn(f64) -> f64, a: f64, b: f64, panels: usize, rel: f64) -> f64 {
+    let width = (b - a) / panels as f64;
+    let edges = |i: usize| (a + width * i as f64, a + width * (i + 1) as f64);
+    let rough: f64 = (0..panels)
+        .map(|i| {
+            let (lo, hi) = edges(i);
+            simpson(f, lo, hi, f64::INFINITY)
+        })
+        .sum();
+    let tol = rel * rough.abs() / panels as f64;
+    (0..panels)
+        .map(|i| {
+            let (lo, hi) = edges(i);
+            simpson(f, lo, hi, tol)
+        })
+        .sum()
+}
+
+/// Eq. 12 by brute force: `∫ v ψ(m / v) N(g | μ, σ²) dg`, written as an
+/// integral over the standard normal `y` (g = μ + σ y) truncated to
+/// |y| ≤ 12, where the neglected Gaussian tail is below 1e-32.
+fn ei_brute_force(m: f64, c2: f64, mu: f64, s2: f64) -> f64 {
+    let s = s2.sqrt();
+    let h = |y: f64| {
+        let v = (c2 + (mu + s * y).exp()).sqrt();
+        v * psi_direct(m / v) * pdf(y)
+    };
+    integrate(&h, -12.0, 12.0, 48, 1e-10)
+}
+
+/// (m = μ_best − a* + ξ, c*², μ*, σ*²)
+fn grid() -> Vec<[f64; 4]> {
+    let mut points = Vec::new();
+    for m in [-3.0, -2.0, -1.0, -0.3, 0.0, 0.5, 2.0, 10.0] {
+        for c2 in [1e-4, 1e-2, 0.3, 1.5] {
+            for mu in [-8.0, -4.0, -1.5, 0.0, 1.0] {
+                for s2 in [1e-4, 0.1, 0.5, 1.5, 4.0] {
+                    points.push([m, c2, mu, s2]);
+                }
+            }
+        }
+    }
+    points
+}
+
+#[test]
+fn gauss_hermite_matches_brute_force_integral_of_eq_12() {
+    let cases: Vec<([f64; 4], f64)> = grid()
+        .into_iter()
+        .map(|p| (p, ei_brute_force(p[0], p[1], p[2], p[3])))
+        .filter(|(_, ei)| (1e-8..=11.0).contains(ei))
+        .collect();
+    let smallest = cases.iter().map(|c| c.1).fold(f64::INFINITY, f64::min);
+    let largest = cases.iter().map(|c| c.1).fold(0.0, f64::max);
+    println!("{} grid points with EI in [{smallest:.2e}, {largest:.2e}]", cases.len());
+    assert!(smallest < 3e-8 && largest > 9.0, "the grid must span EI 1e-8..10");
+
+    let worst = |n: usize| {
+        let rule = HermiteRule::new(n).expect("valid node count");
+        cases
+            .iter()
+            .map(|(p, reference)| {
+                let ei = log_expected_improvement(p[0], p[1], p[2], p[3], &rule).value();
+                ((ei - reference).abs() / reference, *p)
+            })
+            .fold((0.0, [0.0; 4]), |a, b| if b.0 > a.0 { b } else { a })
+    };
+    println!("nodes  max relative error  at (m, c², μ*, σ*²)");
+    let mut needed = None;
+    for n in [8, 12, 16, 20, 24, 32, 40, 48, 64, 80, 96, 128, 160, 200] {
+        let (error, at) = worst(n);
+        println!("{n:5}  {error:.3e}  {at:?}");
+        if error <= 1e-6 && needed.is_none() {
+            needed = Some(n);
+        }
+    }
+    println!("smallest node count reaching 1e-6: {needed:?}; default {DEFAULT_NODES}");
+    let (error, at) = worst(DEFAULT_NODES);
+    assert!(error <= 1e-6, "{DEFAULT_NODES} nodes: relative error {error:e} at {at:?}");
+}
+
+#[test]
+fn log_psi_matches_a_brute_force_integral_deep_in_the_tail() {
+    // ψ(−t) = ∫_t^∞ (x − t) φ(x) dx = φ(t) ∫_0^∞ y e^{−t y − y²/2} dy.
+    for t in [0.5, 3.0, 4.99, 5.01, 6.0, 7.5, 10.0, 15.0, 30.0, 100.0, 1e3, 1e5] {
+        let inner = |y: f64| y * (-t * y - 0.5 * y * y).exp();
+        // The integrand lives on y ≲ 50 / t (and ≲ 12).
+        let reach = (60.0 / t).min(12.0);
+        let q = integrate(&inner, 0.0, reach, 64, 1e-13);
+        let reference = pdf(t).ln() + q.ln();
+        let got = psi(-t).ln;
+        println!("t = {t:e}: ln ψ(−t) = {got:.15e}, brute force {reference:.15e}");
+        assert!((got - reference).abs() <= 1e-12 * reference.abs(), "t = {t}");
+        // The ratio Φ/ψ is d ln ψ / du: check against finite differences.
+        let h = 1e-6 * t.max(1.0);
+        let fd = (psi(-t + h).ln - psi(-t - h).ln) / (2.0 * h);
+        assert!((psi(-t).cdf_ratio - fd).abs() <= 1e-6 * fd.abs(), "t = {t}: {} vs {fd}", psi(-t).cdf_ratio);
+    }
+    for u in [-2.0, 0.0, 1.0, 4.0, 30.0] {
+        assert!((psi(u).ln - psi_direct(u).ln()).abs() <= 1e-14 * psi_direct(u).ln().abs().max(1.0));
+    }
+}
+
+#[test]
+fn ei_partials_match_finite_differences() {
+    let rule = HermiteRule::new(DEFAULT_NODES).expect("valid");
+    let mut worst: f64 = 0.0;
+    for m in [-2.0, -0.3, 0.0, 0.7, 5.0] {
+        for c2 in [1e-3, 0.2, 1.0] {
+            for mu in [-5.0, -1.0, 0.5] {
+                for s2 in [1e-6, 0.3, 2.0] {
+                    let p = [m, c2, mu, s2];
+                    let at = log_expected_improvement(m, c2, mu, s2, &rule);
+                    let analytic = [at.d_margin, at.d_latent_var, at.d_noise_log_mean, at.d_noise_log_var];
+                    let ln = |q: &[f64]| log_expected_improvement(q[0], q[1], q[2], q[3], &rule).ln;
+                    for k in 0..4 {
+                        let h = 1e-5 * p[k].abs().max(1e-3).min(1.0);
+                        let (mut plus, mut minus) = (p, p);
+                        plus[k] += h;
+                        minus[k] -= h;
+                        let fd = (ln(&plus) - ln(&minus)) / (2.0 * h);
+                        // Relative to the largest partial at this point.
+                        let scale = analytic.iter().fold(0.0_f64, |a, b| a.max(b.abs()));
+                        let error = (analytic[k] - fd).abs() / scale;
+                        worst = worst.max(error);
+                        assert!(error <= 1e-5, "∂/∂p{k} at {p:?}: analytic {} vs fd {fd}", analytic[k]);
+                    }
+                }
+            }
+        }
+    }
+    println!("worst relative error of ∂ ln EI over (m, c², μ*, σ*²): {worst:.2e}");
+}
+
+#[test]
+fn theta_gradients_match_finite_differences() {
+    let surrogate = support::wavy_2d();
+    let criteria = [
+        Criterion::GpEi { xi: 0.1 },
+        Criterion::vhgp_ei(0.1),
+        Criterion::vhgp_ei(-0.5),
+        Criterion::eri(1.5, 0.05),
+        Criterion::eri(-1.0, 0.0),
+        Criterion::Cb { kappa: 1.5 },
+        Criterion::Cb { kappa: -2.0 },
+    ];
+    let points = [[0.1, 0.1], [0.35, 0.8], [0.5, 0.5], [0.9, 0.2], [0.72, 0.64]];
+    for criterion in &criteria {
+        let acquisition = Acquisition::new(&surrogate, criterion).expect("valid");
+        let mut worst: f64 = 0.0;
+        for z in &points {
+            let (value, gradient) = acquisition.score_with_gradient(z).expect("scores");
+            let fd = support::finite_difference(|z| acquisition.score(z).expect("scores"), z, 1e-6);
+            let norm = fd.iter().map(|g| g * g).sum::<f64>().sqrt();
+            for (a, f) in gradient.iter().zip(&fd) {
+                let error = (a - f).abs() / norm;
+                worst = worst.max(error);
+                assert!(error <= 1e-5, "{} at {z:?}: {gradient:?} vs {fd:?} (value {value:e})", criterion.name());
+            }
+        }
+        println!("{}: worst relative gradient error {worst:.2e}", criterion.name());
+    }
+}
+
+#[test]
+fn vhgp_ei_tends_to_gp_ei_as_the_noise_vanishes() {
+    let rule = HermiteRule::new(DEFAULT_NODES).expect("valid");
+    let mut worst: f64 = 0.0;
+    for m in [-1.5, -0.2, 0.0, 0.4, 3.0] {
+        for c2 in [1e-2, 0.25, 1.0, 4.0] {
+            let c = f64::sqrt(c2);
+            let gp = c * psi_direct(m / c);
+            for (mu, s2) in [(-20.0, 1e-4), (-30.0, 1e-8), (-40.0, 1e-12)] {
+                let vhgp = log_expected_improvement(m, c2, mu, s2, &rule).value();
+                let error = (vhgp - gp).abs() / gp;
+                println!("m {m}, c² {c2}, μ* {mu}, σ*² {s2:e}: VHGP {vhgp:.12e}, GP {gp:.12e}, rel {error:.1e}");
+                if mu <= -40.0 {
+                    worst = worst.max(error);
+                }
+            }
+        }
+    }
+    // At μ* = −40, σ*² = 1e-12 the remaining noise shifts v² by 4e-18; what
+    // is left is the round-off of ψ near u = −15 (either formula).
+    assert!(worst <= 1e-9, "limit error {worst:e}");
+    // And the GP criterion is the one-point rule on the same formula.
+    let point = HermiteRule::point();
+    let gp = log_expected_improvement(0.3, 0.5, -1.0, 0.0, &point).value();
+    let s = (0.5 + f64::exp(-1.0)).sqrt();
+    assert!((gp - s * psi_direct(0.3 / s)).abs() <= 1e-14);
+}
+
+#[test]
+fn ei_vanishes_as_the_predictive_std_vanishes_below_the_best() {
+    let rule = HermiteRule::new(DEFAULT_NODES).expect("valid");
+    let m = -0.1;
+    let mut last = f64::INFINITY;
+    for k in 1..=12 {
+        let v2 = 10f64.powi(-k);
+        // c² and e^{μ*} both shrink; σ*² stays.
+        let at = log_expected_improvement(m, 0.5 * v2, (0.5 * v2).ln(), 0.3, &rule);
+        println!("v² ≈ {v2:e}: EI = {:e}, ln EI = {:.6e}", at.value(), at.ln);
+        assert!(at.ln < last, "EI must shrink with v");
+        last = at.ln;
+    }
+    // With c² = e^{μ*} = 5e-13 only a noise draw ~7σ* above μ* could reach
+    // the margin.
+    assert!(last < (1e-30f64).ln(), "ln EI {last} at v² = 1e-12");
+    // ln EI follows the Gaussian tail −m²/(2 v²) to leading order.
+    let v2 = 1e-6;
+    let ln = log_expected_improvement(m, v2, -1000.0, 0.0, &HermiteRule::point()).ln;
+    let u = m / v2.sqrt();
+    let asymptotic = 0.5 * v2.ln() - 0.5 * u * u - 0.5 * (2.0 * std::f64::consts::PI).ln() - 2.0 * u.abs().ln();
+    assert!((ln - asymptotic).abs() <= 3.0 / (u * u), "{ln} vs {asymptotic}");
+}
+
+#[test]
+fn eri_equals_ei_at_zero_kappa() {
+    let surrogate = support::wavy_2d();
+    for xi in [0.0, 0.2, 1.0] {
+        let ei = Acquisition::new(&surrogate, &Criterion::VhgpEi { xi, nodes: DEFAULT_NODES }).expect("valid");
+        let eri = Acquisition::new(&surrogate, &Criterion::Eri { kappa: 0.0, xi0: xi, nodes: DEFAULT_NODES })
+            .expect("valid");
+        assert_eq!(ei.incumbent(), eri.incumbent());
+        for z in [[0.1, 0.3], [0.5, 0.5], [0.95, 0.05], [0.62, 0.71]] {
+            let (a, ga) = ei.score_with_gradient(&z).expect("scores");
+            let (b, gb) = eri.score_with_gradient(&z).expect("scores");
+            let ulps = (a - b).abs() / (f64::EPSILON * a.abs());
+            println!("ξ {xi}, z {z:?}: EI {a:.17e}, ERI {b:.17e} ({ulps} eps)");
+            assert!(ulps <= 1.0);
+            for (x, y) in ga.iter().zip(&gb) {
+                assert!((x - y).abs() <= f64::EPSILON * x.abs());
+            }
+        }
+    }
+}
+
+#[test]
+fn eri_incumbent_minimizes_mean_plus_kappa_std() {
+    let surrogate = support::wavy_2d();
+    for kappa in [-2.0, 0.0, 1.0, 3.0] {
+        let acquisition = Acquisition::new(&surrogate, &Criterion::eri(kappa, 0.0)).expect("valid");
+        let incumbent = acquisition.incumbent().expect("ERI has one");
+        let rank = |z: &Vec<f64>| {
+            let p = vbo::surrogate::Surrogate::predict(&surrogate, z);
+            p.mean() + kappa * p.variance().sqrt()
+        };
+        let best = surrogate.training.iter().map(rank).fold(f64::INFINITY, f64::min);
+        assert_eq!(rank(&surrogate.training[incumbent.index]), best, "κ = {kappa}");
+    }
+}
+
+proptest! {
+    #[test]
+    fn ei_is_never_negative(
+        m in -50.0..50.0f64,
+        log_c2 in -30.0..5.0f64,
+        mu in -60.0..5.0f64,
+        s2 in 0.0..10.0f64,
+        nodes in 2usize..80,
+    ) {
+        let rule = HermiteRule::new(nodes).expect("valid");
+        let at = log_expected_improvement(m, log_c2.exp(), mu, s2, &rule);
+        prop_assert!(!at.ln.is_nan());
+        prop_assert!(at.value() >= 0.0);
+        prop_assert!(at.d_margin.is_finite() && at.d_margin >= 0.0);
+        prop_assert!(at.d_latent_var.is_finite() && at.d_noise_log_mean.is_finite() && at.d_noise_log_var.is_finite());
+    }
+
+    #[test]
+    fn acquisition_scores_are_never_negative(z0 in 0.0..1.0f64, z1 in 0.0..1.0f64, xi in -3.0..3.0f64) {
+        let surrogate = support::wavy_2d();
+        for criterion in [Criterion::GpEi { xi }, Criterion::vhgp_ei(xi), Criterion::eri(xi, 0.1)] {
+            let acquisition = Acquisition::new(&surrogate, &criterion).expect("valid");
+            prop_assert!(acquisition.score(&[z0, z1]).expect("scores") >= 0.0);
+        }
+    }
+}
