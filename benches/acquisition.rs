@@ -11,7 +11,9 @@ use criterion::{criterion_group, criterion_main, Criterion as Bench};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use support::KernelSurrogate;
-use vbo::acquisition::{log_expected_improvement, maximize, Acquisition, Criterion, HermiteRule, DEFAULT_NODES};
+use vbo::acquisition::{
+    log_expected_improvement, maximize, Acquisition, Criterion, HermiteRule, DEFAULT_NODES,
+};
 use vbo::optim::Slsqp;
 use vbo::surrogate::Surrogate;
 
@@ -22,7 +24,11 @@ fn benches(c: &mut Bench) {
     let z = [0.4, 0.55, 0.3];
 
     c.bench_function("vhgp_ei_value_grad_n45", |b| {
-        b.iter(|| acquisition.score_with_gradient(std::hint::black_box(&z)).expect("scores"))
+        b.iter(|| {
+            acquisition
+                .score_with_gradient(std::hint::black_box(&z))
+                .expect("scores")
+        })
     });
     c.bench_function("predict_with_gradient_n45", |b| {
         b.iter(|| surrogate.predict_with_gradient(std::hint::black_box(&z)))

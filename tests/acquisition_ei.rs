@@ -26,7 +26,17 @@ fn psi_direct(u: f64) -> f64 {
 /// Adaptive Simpson on [a, b] to absolute tolerance `tol`.
 fn simpson(f: &dyn Fn(f64) -> f64, a: f64, b: f64, tol: f64) -> f64 {
     #[allow(clippy::too_many_arguments)]
-    fn step(f: &dyn Fn(f64) -> f64, a: f64, b: f64, fa: f64, fm: f64, fb: f64, whole: f64, tol: f64, depth: u32) -> f64 {
+    fn step(
+        f: &dyn Fn(f64) -> f64,
+        a: f64,
+        b: f64,
+        fa: f64,
+        fm: f64,
+        fb: f64,
+        whole: f64,
+        tol: f64,
+        depth: u32,
+    ) -> f64 {
         let m = 0.5 * (a + b);
         let (lm, rm) = (0.5 * (a + m), 0.5 * (m + b));
         let (flm, frm) = (f(lm), f(rm));
@@ -102,8 +112,14 @@ fn gauss_hermite_matches_brute_force_integral_of_eq_12() {
         .collect();
     let smallest = cases.iter().map(|c| c.1).fold(f64::INFINITY, f64::min);
     let largest = cases.iter().map(|c| c.1).fold(0.0, f64::max);
-    println!("{} grid points with EI in [{smallest:.2e}, {largest:.2e}]", cases.len());
-    assert!(smallest < 3e-8 && largest > 9.0, "the grid must span EI 1e-8..10");
+    println!(
+        "{} grid points with EI in [{smallest:.2e}, {largest:.2e}]",
+        cases.len()
+    );
+    assert!(
+        smallest < 3e-8 && largest > 9.0,
+        "the grid must span EI 1e-8..10"
+    );
 
     let worst = |n: usize| {
         let rule = HermiteRule::new(n).expect("valid node count");
@@ -126,13 +142,18 @@ fn gauss_hermite_matches_brute_force_integral_of_eq_12() {
     }
     println!("smallest node count reaching 1e-6: {needed:?}; default {DEFAULT_NODES}");
     let (error, at) = worst(DEFAULT_NODES);
-    assert!(error <= 1e-6, "{DEFAULT_NODES} nodes: relative error {error:e} at {at:?}");
+    assert!(
+        error <= 1e-6,
+        "{DEFAULT_NODES} nodes: relative error {error:e} at {at:?}"
+    );
 }
 
 #[test]
 fn log_psi_matches_a_brute_force_integral_deep_in_the_tail() {
     // ψ(−t) = ∫_t^∞ (x − t) φ(x) dx = φ(t) ∫_0^∞ y e^{−t y − y²/2} dy.
-    for t in [0.5, 3.0, 4.99, 5.01, 6.0, 7.5, 10.0, 15.0, 30.0, 100.0, 1e3, 1e5] {
+    for t in [
+        0.5, 3.0, 4.99, 5.01, 6.0, 7.5, 10.0, 15.0, 30.0, 100.0, 1e3, 1e5,
+    ] {
         let inner = |y: f64| y * (-t * y - 0.5 * y * y).exp();
         // The integrand lives on y ≲ 50 / t (and ≲ 12).
         let reach = (60.0 / t).min(12.0);
@@ -140,14 +161,23 @@ fn log_psi_matches_a_brute_force_integral_deep_in_the_tail() {
         let reference = pdf(t).ln() + q.ln();
         let got = psi(-t).ln;
         println!("t = {t:e}: ln ψ(−t) = {got:.15e}, brute force {reference:.15e}");
-        assert!((got - reference).abs() <= 1e-12 * reference.abs(), "t = {t}");
+        assert!(
+            (got - reference).abs() <= 1e-12 * reference.abs(),
+            "t = {t}"
+        );
         // The ratio Φ/ψ is d ln ψ / du: check against finite differences.
         let h = 1e-6 * t.max(1.0);
         let fd = (psi(-t + h).ln - psi(-t - h).ln) / (2.0 * h);
-        assert!((psi(-t).cdf_ratio - fd).abs() <= 1e-6 * fd.abs(), "t = {t}: {} vs {fd}", psi(-t).cdf_ratio);
+        assert!(
+            (psi(-t).cdf_ratio - fd).abs() <= 1e-6 * fd.abs(),
+            "t = {t}: {} vs {fd}",
+            psi(-t).cdf_ratio
+        );
     }
     for u in [-2.0, 0.0, 1.0, 4.0, 30.0] {
-        assert!((psi(u).ln - psi_direct(u).ln()).abs() <= 1e-14 * psi_direct(u).ln().abs().max(1.0));
+        assert!(
+            (psi(u).ln - psi_direct(u).ln()).abs() <= 1e-14 * psi_direct(u).ln().abs().max(1.0)
+        );
     }
 }
 
@@ -161,10 +191,15 @@ fn ei_partials_match_finite_differences() {
                 for s2 in [1e-6, 0.3, 2.0] {
                     let p = [m, c2, mu, s2];
                     let at = log_expected_improvement(m, c2, mu, s2, &rule);
-                    let analytic = [at.d_margin, at.d_latent_var, at.d_noise_log_mean, at.d_noise_log_var];
+                    let analytic = [
+                        at.d_margin,
+                        at.d_latent_var,
+                        at.d_noise_log_mean,
+                        at.d_noise_log_var,
+                    ];
                     let ln = |q: &[f64]| log_expected_improvement(q[0], q[1], q[2], q[3], &rule).ln;
                     for k in 0..4 {
-                        let h = 1e-5 * p[k].abs().max(1e-3).min(1.0);
+                        let h = 1e-5 * p[k].abs().clamp(1e-3, 1.0);
                         let (mut plus, mut minus) = (p, p);
                         plus[k] += h;
                         minus[k] -= h;
@@ -173,7 +208,11 @@ fn ei_partials_match_finite_differences() {
                         let scale = analytic.iter().fold(0.0_f64, |a, b| a.max(b.abs()));
                         let error = (analytic[k] - fd).abs() / scale;
                         worst = worst.max(error);
-                        assert!(error <= 1e-5, "∂/∂p{k} at {p:?}: analytic {} vs fd {fd}", analytic[k]);
+                        assert!(
+                            error <= 1e-5,
+                            "∂/∂p{k} at {p:?}: analytic {} vs fd {fd}",
+                            analytic[k]
+                        );
                     }
                 }
             }
@@ -194,7 +233,13 @@ fn theta_gradients_match_finite_differences() {
         Criterion::Cb { kappa: 1.5 },
         Criterion::Cb { kappa: -2.0 },
     ];
-    let points = [[0.1, 0.1], [0.35, 0.8], [0.5, 0.5], [0.9, 0.2], [0.72, 0.64]];
+    let points = [
+        [0.1, 0.1],
+        [0.35, 0.8],
+        [0.5, 0.5],
+        [0.9, 0.2],
+        [0.72, 0.64],
+    ];
     for criterion in &criteria {
         let acquisition = Acquisition::new(&surrogate, criterion).expect("valid");
         let mut worst: f64 = 0.0;
@@ -205,10 +250,17 @@ fn theta_gradients_match_finite_differences() {
             for (a, f) in gradient.iter().zip(&fd) {
                 let error = (a - f).abs() / norm;
                 worst = worst.max(error);
-                assert!(error <= 1e-5, "{} at {z:?}: {gradient:?} vs {fd:?} (value {value:e})", criterion.name());
+                assert!(
+                    error <= 1e-5,
+                    "{} at {z:?}: {gradient:?} vs {fd:?} (value {value:e})",
+                    criterion.name()
+                );
             }
         }
-        println!("{}: worst relative gradient error {worst:.2e}", criterion.name());
+        println!(
+            "{}: worst relative gradient error {worst:.2e}",
+            criterion.name()
+        );
     }
 }
 
@@ -260,17 +312,35 @@ fn ei_vanishes_as_the_predictive_std_vanishes_below_the_best() {
     let v2 = 1e-6;
     let ln = log_expected_improvement(m, v2, -1000.0, 0.0, &HermiteRule::point()).ln;
     let u = m / v2.sqrt();
-    let asymptotic = 0.5 * v2.ln() - 0.5 * u * u - 0.5 * (2.0 * std::f64::consts::PI).ln() - 2.0 * u.abs().ln();
-    assert!((ln - asymptotic).abs() <= 3.0 / (u * u), "{ln} vs {asymptotic}");
+    let asymptotic =
+        0.5 * v2.ln() - 0.5 * u * u - 0.5 * (2.0 * std::f64::consts::PI).ln() - 2.0 * u.abs().ln();
+    assert!(
+        (ln - asymptotic).abs() <= 3.0 / (u * u),
+        "{ln} vs {asymptotic}"
+    );
 }
 
 #[test]
 fn eri_equals_ei_at_zero_kappa() {
     let surrogate = support::wavy_2d();
     for xi in [0.0, 0.2, 1.0] {
-        let ei = Acquisition::new(&surrogate, &Criterion::VhgpEi { xi, nodes: DEFAULT_NODES }).expect("valid");
-        let eri = Acquisition::new(&surrogate, &Criterion::Eri { kappa: 0.0, xi0: xi, nodes: DEFAULT_NODES })
-            .expect("valid");
+        let ei = Acquisition::new(
+            &surrogate,
+            &Criterion::VhgpEi {
+                xi,
+                nodes: DEFAULT_NODES,
+            },
+        )
+        .expect("valid");
+        let eri = Acquisition::new(
+            &surrogate,
+            &Criterion::Eri {
+                kappa: 0.0,
+                xi0: xi,
+                nodes: DEFAULT_NODES,
+            },
+        )
+        .expect("valid");
         assert_eq!(ei.incumbent(), eri.incumbent());
         for z in [[0.1, 0.3], [0.5, 0.5], [0.95, 0.05], [0.62, 0.71]] {
             let (a, ga) = ei.score_with_gradient(&z).expect("scores");
@@ -295,8 +365,16 @@ fn eri_incumbent_minimizes_mean_plus_kappa_std() {
             let p = vbo::surrogate::Surrogate::predict(&surrogate, z);
             p.mean() + kappa * p.variance().sqrt()
         };
-        let best = surrogate.training.iter().map(rank).fold(f64::INFINITY, f64::min);
-        assert_eq!(rank(&surrogate.training[incumbent.index]), best, "κ = {kappa}");
+        let best = surrogate
+            .training
+            .iter()
+            .map(rank)
+            .fold(f64::INFINITY, f64::min);
+        assert_eq!(
+            rank(&surrogate.training[incumbent.index]),
+            best,
+            "κ = {kappa}"
+        );
     }
 }
 

@@ -28,8 +28,16 @@ fn cb_picks_the_low_noise_basin_when_averse_and_the_noisy_one_when_seeking() {
         );
     }
     let (averse, seeking) = (&picks[0], &picks[1]);
-    assert!((averse.z[0] - 0.25).abs() < 0.05, "κ = 1.5 chose {:?}", averse.z);
-    assert!((seeking.z[0] - 0.75).abs() < 0.05, "κ = −1.5 chose {:?}", seeking.z);
+    assert!(
+        (averse.z[0] - 0.25).abs() < 0.05,
+        "κ = 1.5 chose {:?}",
+        averse.z
+    );
+    assert!(
+        (seeking.z[0] - 0.75).abs() < 0.05,
+        "κ = −1.5 chose {:?}",
+        seeking.z
+    );
     assert!(averse.std < seeking.std);
     // The reported statistics are the surrogate's at the chosen point.
     for s in &picks {
@@ -45,12 +53,16 @@ fn cb_selection_beats_a_dense_scan() {
     let surrogate = two_basins();
     for kappa in [1.5, -1.5, 0.3] {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
-        let pick = &select_cb(&surrogate, &unit_box(1), &[kappa], 25, &mut rng).expect("selects")[0];
+        let pick =
+            &select_cb(&surrogate, &unit_box(1), &[kappa], 25, &mut rng).expect("selects")[0];
         let acquisition = Acquisition::new(&surrogate, &Criterion::Cb { kappa }).expect("valid");
         let scan = (0..=10_000)
             .map(|i| acquisition.score(&[i as f64 / 10_000.0]).expect("scores"))
             .fold(f64::NEG_INFINITY, f64::max);
-        println!("kappa {kappa}: maximizer {:.10}, scan {scan:.10}", pick.score);
+        println!(
+            "kappa {kappa}: maximizer {:.10}, scan {scan:.10}",
+            pick.score
+        );
         assert!(pick.score >= scan - 1e-9);
     }
 }
@@ -72,7 +84,9 @@ fn tilted() -> FieldSurrogate {
 fn every_criterion_respects_the_linear_constraint() {
     let surrogate = tilted();
     // z₁ ≤ z₂ in model space.
-    let problem = unit_box(2).with_linear(vec![1.0, -1.0], 0.0).expect("valid");
+    let problem = unit_box(2)
+        .with_linear(vec![1.0, -1.0], 0.0)
+        .expect("valid");
     let criteria = [
         Criterion::GpEi { xi: 0.0 },
         Criterion::vhgp_ei(0.0),
@@ -83,14 +97,34 @@ fn every_criterion_respects_the_linear_constraint() {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
         let choice = maximize(&surrogate, criterion, &problem, 25, &mut rng).expect("maximizes");
         let violation = choice.z[0] - choice.z[1];
-        println!("{}: z = {:?}, violation {violation:e}, failed {}", criterion.name(), choice.z, choice.failed);
-        assert!(violation <= 1e-9, "{} violates z₁ ≤ z₂ by {violation}", criterion.name());
+        println!(
+            "{}: z = {:?}, violation {violation:e}, failed {}",
+            criterion.name(),
+            choice.z,
+            choice.failed
+        );
+        assert!(
+            violation <= 1e-9,
+            "{} violates z₁ ≤ z₂ by {violation}",
+            criterion.name()
+        );
         // The constraint binds: the unconstrained optimum is infeasible.
-        assert!(violation > -1e-4, "{} did not reach the constraint", criterion.name());
+        assert!(
+            violation > -1e-4,
+            "{} did not reach the constraint",
+            criterion.name()
+        );
     }
     let mut rng = ChaCha8Rng::seed_from_u64(5);
-    for s in select_cb(&surrogate, &problem, &[2.0, 0.0, -1.5, -2.0], 25, &mut rng).expect("selects") {
-        assert!(s.z[0] - s.z[1] <= 1e-9, "κ = {} violates the constraint: {:?}", s.kappa, s.z);
+    for s in
+        select_cb(&surrogate, &problem, &[2.0, 0.0, -1.5, -2.0], 25, &mut rng).expect("selects")
+    {
+        assert!(
+            s.z[0] - s.z[1] <= 1e-9,
+            "κ = {} violates the constraint: {:?}",
+            s.kappa,
+            s.z
+        );
     }
 }
 
@@ -100,7 +134,10 @@ fn steep_bowl() -> FieldSurrogate {
         dim: 2,
         latent_mean: Box::new(|z: &[f64]| {
             let d: Vec<f64> = z.iter().map(|z| z - 0.2).collect();
-            (40.0 * d.iter().map(|d| d * d).sum::<f64>(), d.iter().map(|d| 80.0 * d).collect())
+            (
+                40.0 * d.iter().map(|d| d * d).sum::<f64>(),
+                d.iter().map(|d| 80.0 * d).collect(),
+            )
         }),
         latent_var: constant(1e-3),
         noise_log_mean: constant(1e-3_f64.ln()),
@@ -140,9 +177,16 @@ fn a_start_where_ei_underflows_still_climbs_to_the_maximum() {
     };
     let from_far = climb(&far);
     let from_near = climb(&[0.21, 0.22]);
-    println!("from far: {:?} ({} evals); from near: {:?}", from_far.x, from_far.evaluations, from_near.x);
+    println!(
+        "from far: {:?} ({} evals); from near: {:?}",
+        from_far.x, from_far.evaluations, from_near.x
+    );
     assert!((from_far.value - from_near.value).abs() <= 1e-6 * from_near.value.abs());
-    assert!(from_far.x.iter().zip(&from_near.x).all(|(a, b)| (a - b).abs() < 1e-4));
+    assert!(from_far
+        .x
+        .iter()
+        .zip(&from_near.x)
+        .all(|(a, b)| (a - b).abs() < 1e-4));
     assert!(acquisition.score(&from_far.x).expect("scores") > 0.0);
 }
 
@@ -150,7 +194,11 @@ fn a_start_where_ei_underflows_still_climbs_to_the_maximum() {
 fn maximization_in_3d_beats_random_search_and_is_reproducible() {
     let surrogate = KernelSurrogate::new(45, 3, 1);
     let problem = unit_box(3);
-    for criterion in [Criterion::vhgp_ei(1.0), Criterion::eri(1.0, 0.1), Criterion::Cb { kappa: 1.0 }] {
+    for criterion in [
+        Criterion::vhgp_ei(1.0),
+        Criterion::eri(1.0, 0.1),
+        Criterion::Cb { kappa: 1.0 },
+    ] {
         let run = || {
             let mut rng = ChaCha8Rng::seed_from_u64(9);
             maximize(&surrogate, &criterion, &problem, 25, &mut rng).expect("maximizes")
@@ -185,12 +233,36 @@ fn bad_input_is_an_error_not_a_panic() {
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let problem = unit_box(2);
     let err = |c: Criterion| Acquisition::new(&surrogate, &c).err();
-    assert!(matches!(err(Criterion::GpEi { xi: f64::NAN }), Some(AcquisitionError::InvalidSetting { setting: "xi", .. })));
-    assert!(matches!(err(Criterion::Cb { kappa: f64::INFINITY }), Some(AcquisitionError::InvalidSetting { setting: "kappa", .. })));
-    assert!(matches!(err(Criterion::VhgpEi { xi: 0.0, nodes: 1 }), Some(AcquisitionError::NodeCount { nodes: 1, .. })));
-    assert!(matches!(err(Criterion::Eri { kappa: 0.0, xi0: 0.0, nodes: 100_000 }), Some(AcquisitionError::NodeCount { .. })));
+    assert!(matches!(
+        err(Criterion::GpEi { xi: f64::NAN }),
+        Some(AcquisitionError::InvalidSetting { setting: "xi", .. })
+    ));
+    assert!(matches!(
+        err(Criterion::Cb {
+            kappa: f64::INFINITY
+        }),
+        Some(AcquisitionError::InvalidSetting {
+            setting: "kappa",
+            ..
+        })
+    ));
+    assert!(matches!(
+        err(Criterion::VhgpEi { xi: 0.0, nodes: 1 }),
+        Some(AcquisitionError::NodeCount { nodes: 1, .. })
+    ));
+    assert!(matches!(
+        err(Criterion::Eri {
+            kappa: 0.0,
+            xi0: 0.0,
+            nodes: 100_000
+        }),
+        Some(AcquisitionError::NodeCount { .. })
+    ));
 
-    let empty = FieldSurrogate { training: vec![], ..tilted() };
+    let empty = FieldSurrogate {
+        training: vec![],
+        ..tilted()
+    };
     assert!(matches!(
         Acquisition::new(&empty, &Criterion::vhgp_ei(0.0)).err(),
         Some(AcquisitionError::NoEvaluations { .. })
@@ -198,20 +270,35 @@ fn bad_input_is_an_error_not_a_panic() {
     // CB needs no incumbent.
     assert!(maximize(&empty, &Criterion::Cb { kappa: 1.0 }, &problem, 5, &mut rng).is_ok());
 
-    let bad_sigma = FieldSurrogate { sigma_f: 0.0, ..tilted() };
+    let bad_sigma = FieldSurrogate {
+        sigma_f: 0.0,
+        ..tilted()
+    };
     assert!(matches!(
         Acquisition::new(&bad_sigma, &Criterion::vhgp_ei(1.0)).err(),
         Some(AcquisitionError::SignalStd(_))
     ));
 
     let acquisition = Acquisition::new(&surrogate, &Criterion::vhgp_ei(0.0)).expect("valid");
-    assert!(matches!(acquisition.score(&[0.5]), Err(AcquisitionError::Dimension { got: 1, .. })));
     assert!(matches!(
-        maximize(&surrogate, &Criterion::vhgp_ei(0.0), &unit_box(3), 5, &mut rng),
+        acquisition.score(&[0.5]),
+        Err(AcquisitionError::Dimension { got: 1, .. })
+    ));
+    assert!(matches!(
+        maximize(
+            &surrogate,
+            &Criterion::vhgp_ei(0.0),
+            &unit_box(3),
+            5,
+            &mut rng
+        ),
         Err(AcquisitionError::Dimension { got: 3, .. })
     ));
 
-    let nan = FieldSurrogate { latent_var: constant(f64::NAN), ..tilted() };
+    let nan = FieldSurrogate {
+        latent_var: constant(f64::NAN),
+        ..tilted()
+    };
     assert!(matches!(
         Acquisition::new(&nan, &Criterion::vhgp_ei(0.0)).err(),
         Some(AcquisitionError::NonFinitePrediction { .. })

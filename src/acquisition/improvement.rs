@@ -184,9 +184,17 @@ pub fn log_expected_improvement(
         ln: top + total.ln(),
         d_margin: sums[0] / total,
         // A clamped (negative) variance does not move the result.
-        d_latent_var: if latent_var >= 0.0 { sums[1] / total } else { 0.0 },
+        d_latent_var: if latent_var >= 0.0 {
+            sums[1] / total
+        } else {
+            0.0
+        },
         d_noise_log_mean: sums[2] / total,
-        d_noise_log_var: if noise_log_var >= 0.0 { sums[3] / total } else { 0.0 },
+        d_noise_log_var: if noise_log_var >= 0.0 {
+            sums[3] / total
+        } else {
+            0.0
+        },
     }
 }
 
@@ -261,7 +269,11 @@ fn laplace_centre(margin: f64, ln_c2: f64, mu: f64, s: f64) -> (f64, f64) {
         let (l1, l2) = Node::at(margin, ln_c2, mu + s * w).log_derivatives();
         let first = -2.0 * w + s * l1;
         second = -2.0 + s * s * l2;
-        let step = if second < -1e-3 { -first / second } else { 0.5 * first };
+        let step = if second < -1e-3 {
+            -first / second
+        } else {
+            0.5 * first
+        };
         if !step.is_finite() {
             break;
         }
@@ -270,7 +282,11 @@ fn laplace_centre(margin: f64, ln_c2: f64, mu: f64, s: f64) -> (f64, f64) {
             break;
         }
     }
-    let width = if second < 0.0 { (2.0 / -second).sqrt() } else { 1.0 };
+    let width = if second < 0.0 {
+        (2.0 / -second).sqrt()
+    } else {
+        1.0
+    };
     if w.is_finite() && width.is_finite() {
         (w, width.clamp(1e-3, 10.0))
     } else {

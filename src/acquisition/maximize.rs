@@ -117,7 +117,9 @@ fn random_starts<R: Rng + ?Sized>(
             .chain(problem.upper())
             .any(|v| !v.is_finite())
     {
-        return Err(OptimError::InvalidProblem("random starts need a finite box".to_owned()).into());
+        return Err(
+            OptimError::InvalidProblem("random starts need a finite box".to_owned()).into(),
+        );
     }
     Ok((0..restarts)
         .map(|_| optim::uniform_start(problem, rng))
@@ -142,10 +144,11 @@ fn run<R: Rng + ?Sized>(
         Err(_) => f64::NAN,
     };
     let outcome = optim::multistart(problem, negated, &starts, 0, rng)?;
-    let z = outcome.best.x;
+    let z = into_feasible(problem, outcome.best.x);
+    let mut scratch = vec![0.0; z.len()];
     Ok(Choice {
         score: acquisition.score(&z)?,
-        objective: -outcome.best.value,
+        objective: acquisition.objective(&z, &mut scratch)?,
         z,
         starts: outcome.starts,
         failed: outcome.failed,
@@ -175,4 +178,33 @@ fn best_evaluated(acquisition: &Acquisition<'_>, problem: &Slsqp) -> Vec<Vec<f64
         .take(BEST_STARTS)
         .map(|(_, z)| z.clone())
         .collect()
+}
+
+/// SLSQP meets the linear constraints only to its tolerance (1e-8 by
+/// default), while a selected policy must satisfy them: a point that
+/// violates some is moved onto the violated half-spaces (by alternating
+/// orthogonal projections, each 1e-12 inside, then clipped to the box).
+/// The move is of the size of the tolerance, so the score barely changes.
+fn into_feasible(problem: &Slsqp, mut z: Vec<f64>) -> Vec<f64> {
+    for _ in 0..50 {
+        if problem.violation(&z) <= 0.0 {
+            break;
+        }
+        for c in problem.linear() {
+            let excess = c.violation(&z) + 1e-12 * (1.0 + c.b.abs());
+            let norm2: f64 = c.a.iter().map(|a| a * a).sum();
+            if excess > 0.0 && norm2 > 0.0 {
+                for (z, a) in z.iter_mut().zip(&c.a) {
+                    *z -= excess * a / norm2;
+                }
+            }
+        }
+        for (z, (lo, hi)) in z
+            .iter_mut()
+            .zip(problem.lower().iter().zip(problem.upper()))
+        {
+            *z = z.clamp(*lo, *hi);
+        }
+    }
+    z
 }

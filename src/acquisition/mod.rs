@@ -166,7 +166,10 @@ pub struct Acquisition<'s> {
 impl<'s> Acquisition<'s> {
     /// Checks the settings, finds the incumbent among the evaluated
     /// policies and builds the quadrature rule.
-    pub fn new(surrogate: &'s dyn Surrogate, criterion: &Criterion) -> Result<Self, AcquisitionError> {
+    pub fn new(
+        surrogate: &'s dyn Surrogate,
+        criterion: &Criterion,
+    ) -> Result<Self, AcquisitionError> {
         criterion.check()?;
         let improvement = |rule: HermiteRule, kappa: f64, xi: f64, noise_var: bool| {
             let sigma_f = surrogate.cost_signal_std();
@@ -183,7 +186,9 @@ impl<'s> Acquisition<'s> {
         };
         let prepared = match *criterion {
             Criterion::GpEi { xi } => improvement(HermiteRule::point(), 0.0, xi, false)?,
-            Criterion::VhgpEi { xi, nodes } => improvement(HermiteRule::new(nodes)?, 0.0, xi, true)?,
+            Criterion::VhgpEi { xi, nodes } => {
+                improvement(HermiteRule::new(nodes)?, 0.0, xi, true)?
+            }
             Criterion::Eri { kappa, xi0, nodes } => {
                 improvement(HermiteRule::new(nodes)?, kappa, xi0, true)?
             }
@@ -239,7 +244,10 @@ impl<'s> Acquisition<'s> {
     /// finite and sloped where EI underflows), CB itself for CB.
     pub fn objective(&self, z: &[f64], gradient: &mut [f64]) -> Result<f64, AcquisitionError> {
         let dim = self.surrogate.dim();
-        for (what, got) in [("the point", z.len()), ("the gradient buffer", gradient.len())] {
+        for (what, got) in [
+            ("the point", z.len()),
+            ("the gradient buffer", gradient.len()),
+        ] {
             if got != dim {
                 return Err(AcquisitionError::Dimension {
                     what,
@@ -330,7 +338,7 @@ fn incumbent(
         check_prediction(&p, None, z, dim)?;
         let std = p.variance().max(0.0).sqrt();
         let rank = p.latent_mean + kappa * std;
-        if best.as_ref().is_none_or(|(r, _)| rank < *r) {
+        if best.as_ref().map_or(true, |(r, _)| rank < *r) {
             best = Some((
                 rank,
                 Incumbent {
