@@ -30,6 +30,10 @@ use super::HermiteRule;
 /// `ln √(2π)`.
 const LN_SQRT_2PI: f64 = 0.918_938_533_204_672_8;
 
+/// Nodes whose contribution is below `e^{−NEGLIGIBLE}` of the largest are
+/// skipped (they change `ln EI` by less than 1e-17 relative).
+const NEGLIGIBLE: f64 = 40.0;
+
 /// Below this `u` the direct `u Φ(u) + φ(u)` loses more than about two
 /// digits to cancellation; the continued fraction takes over.
 const CONTINUED_FRACTION_BELOW: f64 = -5.0;
@@ -149,10 +153,23 @@ pub fn log_expected_improvement(
     let mut top = f64::NEG_INFINITY;
     let mut total = 0.0;
     let mut sums = [0.0; 4];
+    let c2 = latent_var.max(0.0);
+    let gain = margin.max(0.0);
+    // The rule lists its nodes from the centre out, so `top` is near its
+    // final value early and the far nodes that cannot reach it are skipped
+    // on a cheap bound, `f ≤ max(m, 0) + v φ(0)`.
     for (&x, &ln_p) in rule.nodes().iter().zip(rule.log_weights()) {
         let w = centre + width * x;
-        let n = Node::at(margin, ln_c2, noise_log_mean + scale * w);
-        let term = ln_p + ln_width + (x * x - w * w) + n.ln_f;
+        let g = noise_log_mean + scale * w;
+        let ln_gaussian = ln_p + ln_width + (x * x - w * w);
+        if g < 700.0 && top.is_finite() {
+            let bound = (gain + 0.4 * (c2 + g.exp()).sqrt()).ln();
+            if ln_gaussian + bound < top - NEGLIGIBLE {
+                continue;
+            }
+        }
+        let n = Node::at(margin, ln_c2, g);
+        let term = ln_gaussian + n.ln_f;
         if term == f64::NEG_INFINITY || term.is_nan() {
             continue;
         }
@@ -217,7 +234,13 @@ struct Node {
 
 impl Node {
     fn at(margin: f64, ln_c2: f64, g: f64) -> Self {
-        let ln_v2 = log_add_exp(ln_c2, g);
+        // e^g directly unless it could overflow.
+        let (ln_v2, e_g) = if g < 700.0 {
+            let e_g = g.exp();
+            ((ln_c2.exp() + e_g).ln(), e_g)
+        } else {
+            (log_add_exp(ln_c2, g), f64::INFINITY)
+        };
         let ln_v = 0.5 * ln_v2;
         let v = ln_v.exp();
         let u = margin / v;
@@ -238,8 +261,16 @@ impl Node {
             pdf_ratio,
             v,
             u,
-            d: 0.5 * (g - ln_v).exp(),
-            d_over_v: 0.5 * (g - ln_v2).exp(),
+            d: if e_g.is_finite() {
+                0.5 * e_g / v
+            } else {
+                0.5 * (g - ln_v).exp()
+            },
+            d_over_v: if e_g.is_finite() {
+                0.5 * e_g / (v * v)
+            } else {
+                0.5 * (g - ln_v2).exp()
+            },
         }
     }
 

@@ -46,10 +46,14 @@ impl HermiteRule {
         }
         let rule = GaussHermite::new(n).map_err(|_| invalid)?;
         let half_ln_pi = 0.5 * std::f64::consts::PI.ln();
-        let (nodes, log_weights) = rule
+        let mut pairs: Vec<(f64, f64)> = rule
             .nodes()
             .map(|&x| (x, -hermite_function_sum(x, n).ln() - x * x - half_ln_pi))
-            .unzip();
+            .collect();
+        // Centre out, so that a sum can skip the far nodes once it knows its
+        // largest terms.
+        pairs.sort_by(|a, b| a.0.abs().total_cmp(&b.0.abs()).then(a.0.total_cmp(&b.0)));
+        let (nodes, log_weights) = pairs.into_iter().unzip();
         Ok(Self { nodes, log_weights })
     }
 
@@ -72,7 +76,7 @@ impl HermiteRule {
         self.nodes.is_empty()
     }
 
-    /// The Hermite nodes `x_k` (roots of `H_n`).
+    /// The Hermite nodes `x_k` (roots of `H_n`), from the centre out.
     pub fn nodes(&self) -> &[f64] {
         &self.nodes
     }
