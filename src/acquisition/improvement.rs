@@ -30,6 +30,10 @@ use super::HermiteRule;
 /// `ln √(2π)`.
 const LN_SQRT_2PI: f64 = 0.918_938_533_204_672_8;
 
+/// `ln 2` and `ln 0.8` for the skipping bound.
+const LN_2: f64 = std::f64::consts::LN_2;
+const LN_0_8: f64 = -0.223_143_551_314_209_7;
+
 /// Nodes whose contribution is below `e^{−NEGLIGIBLE}` of the largest are
 /// skipped (they change `ln EI` by less than 1e-17 relative).
 const NEGLIGIBLE: f64 = 40.0;
@@ -154,21 +158,21 @@ pub fn log_expected_improvement(
     let mut total = 0.0;
     let mut sums = [0.0; 4];
     let c2 = latent_var.max(0.0);
-    let gain = margin.max(0.0);
+    let ln_gain = margin.max(0.0).ln();
+    let half_ln_c2 = 0.5 * ln_c2;
     // The rule lists its nodes from the centre out, so `top` is near its
     // final value early and the far nodes that cannot reach it are skipped
-    // on a cheap bound, `f ≤ max(m, 0) + v φ(0)`.
+    // on a bound free of transcendental calls: `f ≤ max(m, 0) + v φ(0)` and
+    // `v ≤ 2 max(c, e^{g/2})`, so `ln f ≤ ln 2 + max(ln m, ln 0.8 + max(ln c, g/2))`.
     for (&x, &ln_p) in rule.nodes().iter().zip(rule.log_weights()) {
         let w = centre + width * x;
         let g = noise_log_mean + scale * w;
         let ln_gaussian = ln_p + ln_width + (x * x - w * w);
-        if g < 700.0 && top.is_finite() {
-            let bound = (gain + 0.4 * (c2 + g.exp()).sqrt()).ln();
-            if ln_gaussian + bound < top - NEGLIGIBLE {
-                continue;
-            }
+        let ln_bound = LN_2 + ln_gain.max(LN_0_8 + half_ln_c2.max(0.5 * g));
+        if ln_gaussian + ln_bound < top - NEGLIGIBLE {
+            continue;
         }
-        let n = Node::at(margin, ln_c2, g);
+        let n = Node::at(margin, c2, ln_c2, g);
         let term = ln_gaussian + n.ln_f;
         if term == f64::NEG_INFINITY || term.is_nan() {
             continue;
@@ -233,16 +237,28 @@ struct Node {
 }
 
 impl Node {
-    fn at(margin: f64, ln_c2: f64, g: f64) -> Self {
-        // e^g directly unless it could overflow.
-        let (ln_v2, e_g) = if g < 700.0 {
+    fn at(margin: f64, c2: f64, ln_c2: f64, g: f64) -> Self {
+        // v² = c² + e^g, by e^g directly unless that could overflow.
+        let (v, d, d_over_v, ln_v) = if g < 700.0 {
             let e_g = g.exp();
-            ((ln_c2.exp() + e_g).ln(), e_g)
+            let v2 = c2 + e_g;
+            let v = v2.sqrt();
+            let ln_v = if margin < 0.0 {
+                0.5 * v2.ln()
+            } else {
+                f64::NAN
+            };
+            (v, 0.5 * e_g / v, 0.5 * e_g / v2, ln_v)
         } else {
-            (log_add_exp(ln_c2, g), f64::INFINITY)
+            let ln_v2 = log_add_exp(ln_c2, g);
+            let ln_v = 0.5 * ln_v2;
+            (
+                ln_v.exp(),
+                0.5 * (g - ln_v).exp(),
+                0.5 * (g - ln_v2).exp(),
+                ln_v,
+            )
         };
-        let ln_v = 0.5 * ln_v2;
-        let v = ln_v.exp();
         let u = margin / v;
         let (ln_f, cdf_ratio, pdf_ratio) = if margin >= 0.0 {
             // f = m Φ(u) + v φ(u): two non-negative terms, and no 0 · ∞ when
@@ -261,16 +277,8 @@ impl Node {
             pdf_ratio,
             v,
             u,
-            d: if e_g.is_finite() {
-                0.5 * e_g / v
-            } else {
-                0.5 * (g - ln_v).exp()
-            },
-            d_over_v: if e_g.is_finite() {
-                0.5 * e_g / (v * v)
-            } else {
-                0.5 * (g - ln_v2).exp()
-            },
+            d,
+            d_over_v,
         }
     }
 
@@ -297,7 +305,7 @@ fn laplace_centre(margin: f64, ln_c2: f64, mu: f64, s: f64) -> (f64, f64) {
     let mut w = 0.0;
     let mut second = -2.0;
     for _ in 0..20 {
-        let (l1, l2) = Node::at(margin, ln_c2, mu + s * w).log_derivatives();
+        let (l1, l2) = Node::at(margin, ln_c2.exp(), ln_c2, mu + s * w).log_derivatives();
         let first = -2.0 * w + s * l1;
         second = -2.0 + s * s * l2;
         let step = if second < -1e-3 {
