@@ -173,17 +173,41 @@ pub fn log_expected_improvement(
             continue;
         }
         let n = Node::at(margin, c2, ln_c2, g);
-        let term = ln_gaussian + n.ln_f;
-        if term == f64::NEG_INFINITY || term.is_nan() {
-            continue;
-        }
-        if term > top {
-            let shrink = (top - term).exp();
-            total *= shrink;
-            sums.iter_mut().for_each(|s| *s *= shrink);
-            top = term;
-        }
-        let weight = (term - top).exp();
+        // The weight relative to `top`: from `f` itself where it is known
+        // (one `exp`), in logarithms where only `ln f` is, or to start.
+        let linear = match n.size {
+            Size::Linear(f) if top.is_finite() => Some((ln_gaussian - top).exp() * f),
+            _ => None,
+        };
+        // A new largest term rescales everything to it.
+        let (shrink, weight) = match linear {
+            Some(weight) if weight.is_finite() => {
+                if weight <= 0.0 {
+                    continue;
+                }
+                if weight > 1.0 {
+                    top += weight.ln();
+                    (weight.recip(), 1.0)
+                } else {
+                    (1.0, weight)
+                }
+            }
+            _ => {
+                let term = ln_gaussian + n.size.ln();
+                if term.is_nan() || term == f64::NEG_INFINITY {
+                    continue;
+                }
+                if term > top {
+                    let shrink = (top - term).exp();
+                    top = term;
+                    (shrink, 1.0)
+                } else {
+                    (1.0, (term - top).exp())
+                }
+            }
+        };
+        total *= shrink;
+        sums.iter_mut().for_each(|s| *s *= shrink);
         total += weight;
         sums[0] += weight * n.cdf_ratio;
         if n.pdf_ratio > 0.0 {
@@ -222,8 +246,8 @@ pub fn log_expected_improvement(
 /// The Gaussian improvement `f(g) = v ψ(m / v)` at one latent log-noise `g`,
 /// in logarithms, with what its derivatives need.
 struct Node {
-    /// `ln f`.
-    ln_f: f64,
+    /// `f`, or `ln f` where `f` may underflow.
+    size: Size,
     /// `Φ(u) / f = ∂ ln f / ∂m`.
     cdf_ratio: f64,
     /// `φ(u) / f = ∂ ln f / ∂v`.
@@ -234,6 +258,22 @@ struct Node {
     d: f64,
     /// `D / v = e^g / (2v²)`, in `[0, ½]`.
     d_over_v: f64,
+}
+
+/// A positive number, or its logarithm where it may underflow.
+#[derive(Clone, Copy)]
+enum Size {
+    Linear(f64),
+    Log(f64),
+}
+
+impl Size {
+    fn ln(self) -> f64 {
+        match self {
+            Self::Linear(f) => f.ln(),
+            Self::Log(ln) => ln,
+        }
+    }
 }
 
 impl Node {
@@ -260,19 +300,19 @@ impl Node {
             )
         };
         let u = margin / v;
-        let (ln_f, cdf_ratio, pdf_ratio) = if margin >= 0.0 {
-            // f = m Φ(u) + v φ(u): two non-negative terms, and no 0 · ∞ when
-            // v underflows.
+        let (size, cdf_ratio, pdf_ratio) = if margin >= 0.0 || u >= CONTINUED_FRACTION_BELOW {
+            // f = m Φ(u) + v φ(u): for m ≥ 0 two non-negative terms (and no
+            // 0 · ∞ when v underflows); for m < 0 at most two digits lost.
             let cdf = 0.5 * libm::erfc(-u / SQRT_2);
             let pdf = (-0.5 * u * u - LN_SQRT_2PI).exp();
             let f = margin * cdf + v * pdf;
-            (f.ln(), cdf / f, pdf / f)
+            (Size::Linear(f), cdf / f, pdf / f)
         } else {
             let p = psi(u);
-            (ln_v + p.ln, p.cdf_ratio / v, p.pdf_ratio / v)
+            (Size::Log(ln_v + p.ln), p.cdf_ratio / v, p.pdf_ratio / v)
         };
         Self {
-            ln_f,
+            size,
             cdf_ratio,
             pdf_ratio,
             v,
