@@ -30,6 +30,14 @@ use super::HermiteRule;
 /// `ln √(2π)`.
 const LN_SQRT_2PI: f64 = 0.918_938_533_204_672_8;
 
+/// `ln 2` and `ln 0.8` for the skipping bound.
+const LN_2: f64 = std::f64::consts::LN_2;
+const LN_0_8: f64 = -0.223_143_551_314_209_7;
+
+/// Nodes whose contribution is below `e^{−NEGLIGIBLE}` of the largest are
+/// skipped (they change `ln EI` by less than 1e-17 relative).
+const NEGLIGIBLE: f64 = 40.0;
+
 /// Below this `u` the direct `u Φ(u) + φ(u)` loses more than about two
 /// digits to cancellation; the continued fraction takes over.
 const CONTINUED_FRACTION_BELOW: f64 = -5.0;
@@ -117,6 +125,15 @@ impl LogImprovement {
 /// (eq. 14), for the improvement margin `m = μ_best − a* + ξ`, the latent
 /// variance `c*²`, and the log-noise mean `μ*` and variance `σ*²`.
 ///
+/// The rule is *adaptive* Gauss-Hermite (Liu and Pierce 1994): the nodes are
+/// centred on the mode `ŵ` of the integrand `e^{−w²} h(w)` of eq. 13 and
+/// scaled by its Laplace width `τ`, `w_k = ŵ + τ x_k`, with weights
+/// `τ w_k e^{x_k²}`. The improvement can come from the rare large noise in
+/// the tail of `g*` (`m < 0`, small `c*²`, large `σ*²`): on the test grid,
+/// plain Gauss-Hermite (`ŵ = 0`, `τ = 1`) needs 128 nodes for 1e-6
+/// relative, centred 80 (see [`super::DEFAULT_NODES`]). When `σ*² = 0` the nodes collapse
+/// onto `g* = μ*` and the rule is exact.
+///
 /// Negative variances (round-off in a posterior variance) count as zero.
 /// With [`HermiteRule::point`] and `σ*² = 0` this is the closed form of eq. 5
 /// with `s² = c*² + e^{μ*}`.
@@ -129,47 +146,74 @@ pub fn log_expected_improvement(
 ) -> LogImprovement {
     let ln_c2 = latent_var.max(0.0).ln();
     let scale = SQRT_2 * noise_log_var.max(0.0).sqrt();
+    let (centre, width) = if rule.len() > 1 && scale > 0.0 {
+        laplace_centre(margin, ln_c2, noise_log_mean, scale)
+    } else {
+        (0.0, 1.0)
+    };
+    let ln_width = width.ln();
     // Online log-sum-exp: `total = Σ exp(t_k − top)` and the gradient sums
     // scaled alike, rescaled whenever a larger term arrives.
     let mut top = f64::NEG_INFINITY;
     let mut total = 0.0;
     let mut sums = [0.0; 4];
+    let c2 = latent_var.max(0.0);
+    let ln_gain = margin.max(0.0).ln();
+    let half_ln_c2 = 0.5 * ln_c2;
+    // The rule lists its nodes from the centre out, so `top` is near its
+    // final value early and the far nodes that cannot reach it are skipped
+    // on a bound free of transcendental calls: `f ≤ max(m, 0) + v φ(0)` and
+    // `v ≤ 2 max(c, e^{g/2})`, so `ln f ≤ ln 2 + max(ln m, ln 0.8 + max(ln c, g/2))`.
     for (&x, &ln_p) in rule.nodes().iter().zip(rule.log_weights()) {
-        let g = noise_log_mean + scale * x;
-        let ln_v2 = log_add_exp(ln_c2, g);
-        let ln_v = 0.5 * ln_v2;
-        let v = ln_v.exp();
-        let u = margin / v;
-        // ln(v ψ(u)) and the ratios Φ(u)/(v ψ) and φ(u)/(v ψ).
-        let (ln_f, a, b) = if margin >= 0.0 {
-            let cdf = 0.5 * libm::erfc(-u / SQRT_2);
-            let pdf = (-0.5 * u * u - LN_SQRT_2PI).exp();
-            let f = margin * cdf + v * pdf;
-            (f.ln(), cdf / f, pdf / f)
-        } else {
-            let p = psi(u);
-            (ln_v + p.ln, p.cdf_ratio / v, p.pdf_ratio / v)
-        };
-        let term = ln_p + ln_f;
-        if term == f64::NEG_INFINITY || term.is_nan() {
+        let w = centre + width * x;
+        let g = noise_log_mean + scale * w;
+        let ln_gaussian = ln_p + ln_width + (x * x - w * w);
+        let ln_bound = LN_2 + ln_gain.max(LN_0_8 + half_ln_c2.max(0.5 * g));
+        if ln_gaussian + ln_bound < top - NEGLIGIBLE {
             continue;
         }
-        if term > top {
-            let shrink = (top - term).exp();
-            total *= shrink;
-            sums.iter_mut().for_each(|s| *s *= shrink);
-            top = term;
-        }
-        let weight = (term - top).exp();
+        let n = Node::at(margin, c2, ln_c2, g);
+        // The weight relative to `top`: from `f` itself where it is known
+        // (one `exp`), in logarithms where only `ln f` is, or to start.
+        let linear = match n.size {
+            Size::Linear(f) if top.is_finite() => Some((ln_gaussian - top).exp() * f),
+            _ => None,
+        };
+        // A new largest term rescales everything to it.
+        let (shrink, weight) = match linear {
+            Some(weight) if weight.is_finite() => {
+                if weight <= 0.0 {
+                    continue;
+                }
+                if weight > 1.0 {
+                    top += weight.ln();
+                    (weight.recip(), 1.0)
+                } else {
+                    (1.0, weight)
+                }
+            }
+            _ => {
+                let term = ln_gaussian + n.size.ln();
+                if term.is_nan() || term == f64::NEG_INFINITY {
+                    continue;
+                }
+                if term > top {
+                    let shrink = (top - term).exp();
+                    top = term;
+                    (shrink, 1.0)
+                } else {
+                    (1.0, (term - top).exp())
+                }
+            }
+        };
+        total *= shrink;
+        sums.iter_mut().for_each(|s| *s *= shrink);
         total += weight;
-        sums[0] += weight * a;
-        if b > 0.0 {
-            // D = e^g / (2v) and D / v = e^g / (2v²) ∈ [0, ½].
-            let d = 0.5 * (g - ln_v).exp();
-            let d_over_v = 0.5 * (g - ln_v2).exp();
-            sums[1] += weight * b * 0.5 / v;
-            sums[2] += weight * b * d;
-            sums[3] += weight * 0.5 * b * d * (1.0 + d_over_v * (u * u - 1.0));
+        sums[0] += weight * n.cdf_ratio;
+        if n.pdf_ratio > 0.0 {
+            sums[1] += weight * n.pdf_ratio * 0.5 / n.v;
+            sums[2] += weight * n.pdf_ratio * n.d;
+            sums[3] += weight * 0.5 * n.pdf_ratio * n.d * n.curvature();
         }
     }
     if total == 0.0 {
@@ -196,6 +240,136 @@ pub fn log_expected_improvement(
         } else {
             0.0
         },
+    }
+}
+
+/// The Gaussian improvement `f(g) = v ψ(m / v)` at one latent log-noise `g`,
+/// in logarithms, with what its derivatives need.
+struct Node {
+    /// `f`, or `ln f` where `f` may underflow.
+    size: Size,
+    /// `Φ(u) / f = ∂ ln f / ∂m`.
+    cdf_ratio: f64,
+    /// `φ(u) / f = ∂ ln f / ∂v`.
+    pdf_ratio: f64,
+    v: f64,
+    u: f64,
+    /// `D = ∂v/∂g = e^g / (2v)`.
+    d: f64,
+    /// `D / v = e^g / (2v²)`, in `[0, ½]`.
+    d_over_v: f64,
+}
+
+/// A positive number, or its logarithm where it may underflow.
+#[derive(Clone, Copy)]
+enum Size {
+    Linear(f64),
+    Log(f64),
+}
+
+impl Size {
+    fn ln(self) -> f64 {
+        match self {
+            Self::Linear(f) => f.ln(),
+            Self::Log(ln) => ln,
+        }
+    }
+}
+
+impl Node {
+    fn at(margin: f64, c2: f64, ln_c2: f64, g: f64) -> Self {
+        // v² = c² + e^g, by e^g directly unless that could overflow.
+        let (v, d, d_over_v, ln_v) = if g < 700.0 {
+            let e_g = g.exp();
+            let v2 = c2 + e_g;
+            let v = v2.sqrt();
+            let ln_v = if margin < 0.0 {
+                0.5 * v2.ln()
+            } else {
+                f64::NAN
+            };
+            (v, 0.5 * e_g / v, 0.5 * e_g / v2, ln_v)
+        } else {
+            let ln_v2 = log_add_exp(ln_c2, g);
+            let ln_v = 0.5 * ln_v2;
+            (
+                ln_v.exp(),
+                0.5 * (g - ln_v).exp(),
+                0.5 * (g - ln_v2).exp(),
+                ln_v,
+            )
+        };
+        let u = margin / v;
+        let (size, cdf_ratio, pdf_ratio) = if margin >= 0.0 || u >= CONTINUED_FRACTION_BELOW {
+            // f = m Φ(u) + v φ(u): for m ≥ 0 two non-negative terms (and no
+            // 0 · ∞ when v underflows); for m < 0 at most two digits lost.
+            let cdf = 0.5 * libm::erfc(-u / SQRT_2);
+            let pdf = (-0.5 * u * u - LN_SQRT_2PI).exp();
+            let f = margin * cdf + v * pdf;
+            (Size::Linear(f), cdf / f, pdf / f)
+        } else {
+            let p = psi(u);
+            (Size::Log(ln_v + p.ln), p.cdf_ratio / v, p.pdf_ratio / v)
+        };
+        Self {
+            size,
+            cdf_ratio,
+            pdf_ratio,
+            v,
+            u,
+            d,
+            d_over_v,
+        }
+    }
+
+    /// `f'' / f' = 1 + (D / v)(u² − 1)` (so `f'' = φ D · curvature`).
+    fn curvature(&self) -> f64 {
+        1.0 + self.d_over_v * (self.u * self.u - 1.0)
+    }
+
+    /// `(ℓ', ℓ'')` of `ℓ(g) = ln f(g)`.
+    fn log_derivatives(&self) -> (f64, f64) {
+        if self.pdf_ratio > 0.0 {
+            let first = self.pdf_ratio * self.d;
+            (first, first * self.curvature() - first * first)
+        } else {
+            (0.0, 0.0)
+        }
+    }
+}
+
+/// The mode `ŵ` of `ln F(w) = −w² + ln f(μ* + s w)` (`s = √2 σ*`) by a few
+/// safeguarded Newton steps from 0, and the Laplace width
+/// `τ = √(2 / −(ln F)'')` there (1 where `ln F` is not concave).
+fn laplace_centre(margin: f64, ln_c2: f64, mu: f64, s: f64) -> (f64, f64) {
+    let mut w = 0.0;
+    let mut second = -2.0;
+    for _ in 0..20 {
+        let (l1, l2) = Node::at(margin, ln_c2.exp(), ln_c2, mu + s * w).log_derivatives();
+        let first = -2.0 * w + s * l1;
+        second = -2.0 + s * s * l2;
+        let step = if second < -1e-3 {
+            -first / second
+        } else {
+            0.5 * first
+        };
+        if !step.is_finite() {
+            break;
+        }
+        w += step.clamp(-2.0, 2.0);
+        if step.abs() < 1e-6 {
+            break;
+        }
+    }
+    let width = if second < 0.0 {
+        (2.0 / -second).sqrt()
+    } else {
+        1.0
+    };
+    if w.is_finite() && width.is_finite() {
+        (w, width.clamp(1e-3, 10.0))
+    } else {
+        (0.0, 1.0)
     }
 }
 

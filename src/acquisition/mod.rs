@@ -24,10 +24,12 @@ use crate::optim::OptimError;
 use crate::surrogate::{Prediction, PredictionGradient, Surrogate};
 
 /// The default Gauss-Hermite node count for the VHGP EI and ERI: the
-/// smallest count in `tests/acquisition_ei.rs`'s sweep that matches a
-/// brute-force integral of eq. 12 to 1e-6 relative over the whole grid
-/// (EI from 1e-8 to 10, σ*² up to 4).
-pub const DEFAULT_NODES: usize = 32;
+/// smallest count in `tests/acquisition_ei.rs`'s sweep (8 to 200) that
+/// matches a brute-force integral of eq. 12 to 1e-6 relative over its whole
+/// grid (749 points, EI from 1.4e-8 to 10, σ*² up to 4): 2.8e-7 measured.
+/// 64 nodes reach 1.4e-6, 32 nodes 6.7e-4; the worst case is always the
+/// bimodal integrand at m = −3, c*² = 0.3, μ* = −8, σ*² = 4.
+pub const DEFAULT_NODES: usize = 80;
 
 /// What to maximize, with its settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -336,7 +338,7 @@ fn incumbent(
         check_prediction(&p, None, z, dim)?;
         let std = p.variance().max(0.0).sqrt();
         let rank = p.latent_mean + kappa * std;
-        if best.as_ref().is_none_or(|(r, _)| rank < *r) {
+        if best.as_ref().map_or(true, |(r, _)| rank < *r) {
             best = Some((
                 rank,
                 Incumbent {

@@ -22,30 +22,38 @@ pub struct HermiteRule {
 }
 
 impl HermiteRule {
-    /// The largest node count accepted (the nodes come from an `n × n`
-    /// eigenproblem, and far fewer are ever needed).
-    pub const MAX_NODES: usize = 1000;
+    /// The largest node count accepted: up to here the largest node
+    /// (≈ √(2n) ≈ 20) keeps `e^{−x²/2}` far from underflow in the weight
+    /// recurrence, and far fewer nodes are ever needed.
+    pub const MAX_NODES: usize = 200;
 
-    /// The `n`-node rule (Golub-Welsch, from the `gauss-quad` crate); `n`
-    /// must be in `2..=MAX_NODES`.
+    /// The `n`-node rule, `n` in `2..=MAX_NODES`: nodes from the `gauss-quad`
+    /// crate (Golub-Welsch), weights recomputed from them.
+    ///
+    /// Golub-Welsch weights are squared eigenvector entries, accurate only in
+    /// absolute terms (about 1e-16), so the tail weights (below 1e-16 from
+    /// about 30 nodes on) have no correct digits. They are recomputed as
+    /// Christoffel numbers, `w_k e^{x_k²} = 1 / Σ_{j<n} h_j(x_k)²` with the
+    /// orthonormal Hermite functions `h_j`, which are accurate in relative
+    /// terms for every node.
     pub fn new(n: usize) -> Result<Self, AcquisitionError> {
-        if !(2..=Self::MAX_NODES).contains(&n) {
-            return Err(AcquisitionError::NodeCount {
-                nodes: n,
-                max: Self::MAX_NODES,
-            });
-        }
-        let rule = GaussHermite::new(n).map_err(|_| AcquisitionError::NodeCount {
+        let invalid = AcquisitionError::NodeCount {
             nodes: n,
             max: Self::MAX_NODES,
-        })?;
-        let log_sqrt_pi = 0.5 * std::f64::consts::PI.ln();
-        // Nodes whose weight underflows to zero contribute nothing.
-        let (nodes, log_weights) = rule
-            .iter()
-            .filter(|(_, w)| *w > 0.0)
-            .map(|(x, w)| (*x, w.ln() - log_sqrt_pi))
-            .unzip();
+        };
+        if !(2..=Self::MAX_NODES).contains(&n) {
+            return Err(invalid);
+        }
+        let rule = GaussHermite::new(n).map_err(|_| invalid)?;
+        let half_ln_pi = 0.5 * std::f64::consts::PI.ln();
+        let mut pairs: Vec<(f64, f64)> = rule
+            .nodes()
+            .map(|&x| (x, -hermite_function_sum(x, n).ln() - x * x - half_ln_pi))
+            .collect();
+        // Centre out, so that a sum can skip the far nodes once it knows its
+        // largest terms.
+        pairs.sort_by(|a, b| a.0.abs().total_cmp(&b.0.abs()).then(a.0.total_cmp(&b.0)));
+        let (nodes, log_weights) = pairs.into_iter().unzip();
         Ok(Self { nodes, log_weights })
     }
 
@@ -68,7 +76,7 @@ impl HermiteRule {
         self.nodes.is_empty()
     }
 
-    /// The Hermite nodes `x_k` (roots of `H_n`).
+    /// The Hermite nodes `x_k` (roots of `H_n`), from the centre out.
     pub fn nodes(&self) -> &[f64] {
         &self.nodes
     }
@@ -77,4 +85,21 @@ impl HermiteRule {
     pub fn log_weights(&self) -> &[f64] {
         &self.log_weights
     }
+}
+
+/// `Σ_{j<n} h_j(x)²` for the Hermite functions `h_j(x) = q_j(x) e^{−x²/2}`,
+/// `q_j` orthonormal under `e^{−x²}`, by their three-term recurrence
+/// `h_{j+1} = √(2/(j+1)) x h_j − √(j/(j+1)) h_{j−1}`, `h_0 = π^{−1/4} e^{−x²/2}`.
+fn hermite_function_sum(x: f64, n: usize) -> f64 {
+    let mut previous = 0.0;
+    let mut current = (-0.5 * x * x - 0.25 * std::f64::consts::PI.ln()).exp();
+    let mut sum = current * current;
+    for j in 0..n - 1 {
+        let j = j as f64;
+        let next = (2.0 / (j + 1.0)).sqrt() * x * current - (j / (j + 1.0)).sqrt() * previous;
+        previous = current;
+        current = next;
+        sum += current * current;
+    }
+    sum
 }
