@@ -1,0 +1,164 @@
+//! Every analytic gradient of the surrogates against central finite
+//! differences, at 20 random settings for D = 1 and D = 3: the VHGP bound F
+//! (eq. 7), F̂ (eq. 18), the GP log marginal likelihood plus priors, and the
+//! predictive moments a*, c*², μ*, σ*² in the input z (eq. 9-10).
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use vbo::fit::BASE_JITTER;
+use vbo::gp::{self, Gp};
+use vbo::prior::Priors;
+use vbo::surrogate::{Prediction, Surrogate};
+use vbo::vhgp::{self, Layout, Vhgp};
+
+const SETTINGS: usize = 20;
+const H: f64 = 1e-5;
+const REL: f64 = 1e-5;
+
+fn data(rng: &mut ChaCha8Rng, n: usize, d: usize) -> (Vec<Vec<f64>>, Vec<f64>) {
+    let x: Vec<Vec<f64>> = (0..n).map(|_| (0..d).map(|_| rng.gen::<f64>()).collect()).collect();
+    let y = x
+        .iter()
+        .map(|xi| xi.iter().map(|v| (4.0 * v).sin()).sum::<f64>() + 0.3 * (rng.gen::<f64>() - 0.5))
+        .collect();
+    (x, y)
+}
+
+fn uniform(rng: &mut ChaCha8Rng, lo: f64, hi: f64) -> f64 {
+    lo + (hi - lo) * rng.gen::<f64>()
+}
+
+/// A random VHGP parameter vector in a well-conditioned region.
+fn vhgp_params(rng: &mut ChaCha8Rng, layout: Layout) -> Vec<f64> {
+    let mut p = Vec::new();
+    for _ in 0..layout.n {
+        p.push(uniform(rng, -2.0, 1.0));
+    }
+    p.push(uniform(rng, -1.0, 1.0));
+    for _ in 0..layout.d {
+        p.push(uniform(rng, 0.2_f64.ln(), 1.0_f64.ln()));
+    }
+    p.push(uniform(rng, -2.0, 0.5));
+    for _ in 0..layout.d {
+        p.push(uniform(rng, 0.2_f64.ln(), 1.0_f64.ln()));
+    }
+    p.push(uniform(rng, -3.0, 0.0));
+    p
+}
+
+fn gp_params(rng: &mut ChaCha8Rng, d: usize) -> Vec<f64> {
+    let mut p = vec![uniform(rng, -1.0, 1.0)];
+    for _ in 0..d {
+        p.push(uniform(rng, 0.2_f64.ln(), 1.0_f64.ln()));
+    }
+    p.push(uniform(rng, -4.0, -0.5));
+    p
+}
+
+/// The worst ratio |analytic − central difference| / (REL · scale) over all
+/// components, where scale = max(|fd_i|, 1e-3 max_j |fd_j|) keeps components
+/// that are nearly zero from asking for an impossible relative accuracy.
+fn worst_ratio(analytic: &[f64], mut f: impl FnMut(&[f64]) -> f64, at: &[f64]) -> f64 {
+    let fd: Vec<f64> = (0..at.len())
+        .map(|i| {
+            let mut up = at.to_vec();
+            let mut down = at.to_vec();
+            up[i] += H;
+            down[i] -= H;
+            (f(&up) - f(&down)) / (2.0 * H)
+        })
+        .collect();
+    let big = fd.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+    analytic
+        .iter()
+        .zip(&fd)
+        .map(|(a, f)| (a - f).abs() / (REL * f.abs().max(1e-3 * big).max(1e-12)))
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn vhgp_bound_and_bound_with_priors_match_finite_differences() {
+    let priors = Priors::default();
+    for d in [1, 3] {
+        let mut rng = ChaCha8Rng::seed_from_u64(11 + d as u64);
+        let mut worst = (0.0_f64, 0.0_f64);
+        for _ in 0..SETTINGS {
+            let (x, y) = data(&mut rng, 9, d);
+            let layout = Layout { n: x.len(), d };
+            let p = vhgp_params(&mut rng, layout);
+            let value = |q: &[f64]| vhgp::bound(&x, &y, q, BASE_JITTER).map_or(f64::NAN, |e| e.value);
+            let e = vhgp::bound(&x, &y, &p, BASE_JITTER).expect("well-conditioned setting");
+            worst.0 = worst.0.max(worst_ratio(&e.gradient, value, &p));
+
+            let with_priors = |q: &[f64]| {
+                let mut g = vec![0.0; q.len()];
+                value(q) + vhgp::log_prior(layout, q, &priors, &mut g)
+            };
+            let mut g = e.gradient.clone();
+            vhgp::log_prior(layout, &p, &priors, &mut g);
+            worst.1 = worst.1.max(worst_ratio(&g, with_priors, &p));
+        }
+        println!("D = {d}: worst error / tolerance: F {:.3}, F̂ {:.3}", worst.0, worst.1);
+        assert!(worst.0 <= 1.0, "D = {d}: F gradient off by {} tolerances", worst.0);
+        assert!(worst.1 <= 1.0, "D = {d}: F̂ gradient off by {} tolerances", worst.1);
+    }
+}
+
+#[test]
+fn gp_evidence_with_priors_matches_finite_differences() {
+    let priors = Priors::default();
+    for d in [1, 3] {
+        let mut rng = ChaCha8Rng::seed_from_u64(21 + d as u64);
+        let mut worst = 0.0_f64;
+        for _ in 0..SETTINGS {
+            let (x, y) = data(&mut rng, 9, d);
+            let p = gp_params(&mut rng, d);
+            let value = |q: &[f64]| {
+                let mut g = vec![0.0; q.len()];
+                gp::log_marginal_likelihood(&x, &y, q, BASE_JITTER).map_or(f64::NAN, |e| e.value)
+                    + gp::log_prior(q, &priors, &mut g)
+            };
+            let e = gp::log_marginal_likelihood(&x, &y, &p, BASE_JITTER).expect("factorizes");
+            let mut g = e.gradient.clone();
+            gp::log_prior(&p, &priors, &mut g);
+            worst = worst.max(worst_ratio(&g, value, &p));
+        }
+        println!("D = {d}: worst GP evidence error / tolerance {worst:.3}");
+        assert!(worst <= 1.0, "D = {d}: GP gradient off by {worst} tolerances");
+    }
+}
+
+/// The four moments as one vector, for differencing.
+fn moments(p: &Prediction) -> [f64; 4] {
+    [p.latent_mean, p.latent_var, p.noise_log_mean, p.noise_log_var]
+}
+
+fn check_prediction_gradient(s: &dyn Surrogate, z: &[f64]) -> f64 {
+    let (_, g) = s.predict_with_gradient(z);
+    let analytic = [&g.latent_mean, &g.latent_var, &g.noise_log_mean, &g.noise_log_var];
+    (0..4)
+        .map(|m| worst_ratio(analytic[m], |q| moments(&s.predict(q))[m], z))
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn predictive_moments_match_finite_differences_in_the_input() {
+    for d in [1, 3] {
+        let mut rng = ChaCha8Rng::seed_from_u64(31 + d as u64);
+        let (mut worst_vhgp, mut worst_gp) = (0.0_f64, 0.0_f64);
+        for _ in 0..SETTINGS {
+            let (x, y) = data(&mut rng, 9, d);
+            let layout = Layout { n: x.len(), d };
+            let v = Vhgp::from_log_parameters(&x, &y, &vhgp_params(&mut rng, layout), Priors::default())
+                .expect("well-conditioned VHGP");
+            let g = Gp::from_log_parameters(&x, &y, &gp_params(&mut rng, d), Priors::default())
+                .expect("well-conditioned GP");
+            let z: Vec<f64> = (0..d).map(|_| uniform(&mut rng, -0.1, 1.1)).collect();
+            worst_vhgp = worst_vhgp.max(check_prediction_gradient(&v, &z));
+            worst_gp = worst_gp.max(check_prediction_gradient(&g, &z));
+        }
+        println!("D = {d}: worst prediction-gradient error / tolerance: VHGP {worst_vhgp:.3}, GP {worst_gp:.3}");
+        assert!(worst_vhgp <= 1.0, "D = {d}: VHGP prediction gradient off by {worst_vhgp}");
+        assert!(worst_gp <= 1.0, "D = {d}: GP prediction gradient off by {worst_gp}");
+    }
+}
