@@ -53,7 +53,7 @@ impl Default for FitSettings {
         Self {
             restarts: 10,
             priors: Priors::default(),
-            ftol_abs: 1e-6,
+            ftol_abs: 1e-5,
             max_evals: 1500,
         }
     }

@@ -11,6 +11,7 @@ use rand::Rng;
 
 use crate::fit::{self, jitters, DataError, Evidence, FitSettings, LN_2PI, MAX_JITTER};
 use crate::kernel::{limits, SquaredExponential};
+use crate::linalg::spd_inverse;
 use crate::optim::OptimError;
 use crate::prior::{HyperPriors, Priors};
 use crate::surrogate::{Prediction, PredictionGradient, Surrogate};
@@ -71,7 +72,7 @@ impl Posterior {
 
     /// `∂ log N(y | 0, A) / ∂A = ½ (α αᵀ − A⁻¹)`.
     pub fn likelihood_gradient(&self) -> DMatrix<f64> {
-        let mut w = self.chol.inverse();
+        let mut w = spd_inverse(&self.chol);
         w.neg_mut();
         w.ger(1.0, &self.alpha, &self.alpha, 1.0);
         w * 0.5

@@ -11,6 +11,7 @@ pub mod dataset;
 pub mod fit;
 pub mod gp;
 pub mod kernel;
+mod linalg;
 pub mod model;
 pub mod optim;
 pub mod prior;

@@ -32,6 +32,7 @@ use rand::Rng;
 use crate::fit::{self, jitters, DataError, Evidence, FitSettings, MAX_JITTER};
 use crate::gp::{Gp, GpError, Posterior};
 use crate::kernel::{limits, SquaredExponential};
+use crate::linalg::spd_inverse;
 use crate::optim::OptimError;
 use crate::prior::Priors;
 use crate::surrogate::{Prediction, PredictionGradient, Surrogate};
@@ -224,7 +225,7 @@ impl Factors {
             return None;
         }
         let chol_b = Cholesky::new(b)?;
-        let b_inv = chol_b.inverse();
+        let b_inv = spd_inverse(&chol_b);
         let q = DMatrix::from_fn(n, n, |i, j| sqrt_lambda[i] * b_inv[(i, j)] * sqrt_lambda[j]);
         let kg_q = &kg_jittered * &q;
         let sigma = &kg_jittered - &kg_q * &kg_jittered;

@@ -16,7 +16,9 @@ const H: f64 = 1e-5;
 const REL: f64 = 1e-5;
 
 fn data(rng: &mut ChaCha8Rng, n: usize, d: usize) -> (Vec<Vec<f64>>, Vec<f64>) {
-    let x: Vec<Vec<f64>> = (0..n).map(|_| (0..d).map(|_| rng.gen::<f64>()).collect()).collect();
+    let x: Vec<Vec<f64>> = (0..n)
+        .map(|_| (0..d).map(|_| rng.gen::<f64>()).collect())
+        .collect();
     let y = x
         .iter()
         .map(|xi| xi.iter().map(|v| (4.0 * v).sin()).sum::<f64>() + 0.3 * (rng.gen::<f64>() - 0.5))
@@ -86,7 +88,8 @@ fn vhgp_bound_and_bound_with_priors_match_finite_differences() {
             let (x, y) = data(&mut rng, 9, d);
             let layout = Layout { n: x.len(), d };
             let p = vhgp_params(&mut rng, layout);
-            let value = |q: &[f64]| vhgp::bound(&x, &y, q, BASE_JITTER).map_or(f64::NAN, |e| e.value);
+            let value =
+                |q: &[f64]| vhgp::bound(&x, &y, q, BASE_JITTER).map_or(f64::NAN, |e| e.value);
             let e = vhgp::bound(&x, &y, &p, BASE_JITTER).expect("well-conditioned setting");
             worst.0 = worst.0.max(worst_ratio(&e.gradient, value, &p));
 
@@ -98,9 +101,20 @@ fn vhgp_bound_and_bound_with_priors_match_finite_differences() {
             vhgp::log_prior(layout, &p, &priors, &mut g);
             worst.1 = worst.1.max(worst_ratio(&g, with_priors, &p));
         }
-        println!("D = {d}: worst error / tolerance: F {:.3}, F̂ {:.3}", worst.0, worst.1);
-        assert!(worst.0 <= 1.0, "D = {d}: F gradient off by {} tolerances", worst.0);
-        assert!(worst.1 <= 1.0, "D = {d}: F̂ gradient off by {} tolerances", worst.1);
+        println!(
+            "D = {d}: worst error / tolerance: F {:.3}, F̂ {:.3}",
+            worst.0, worst.1
+        );
+        assert!(
+            worst.0 <= 1.0,
+            "D = {d}: F gradient off by {} tolerances",
+            worst.0
+        );
+        assert!(
+            worst.1 <= 1.0,
+            "D = {d}: F̂ gradient off by {} tolerances",
+            worst.1
+        );
     }
 }
 
@@ -124,18 +138,31 @@ fn gp_evidence_with_priors_matches_finite_differences() {
             worst = worst.max(worst_ratio(&g, value, &p));
         }
         println!("D = {d}: worst GP evidence error / tolerance {worst:.3}");
-        assert!(worst <= 1.0, "D = {d}: GP gradient off by {worst} tolerances");
+        assert!(
+            worst <= 1.0,
+            "D = {d}: GP gradient off by {worst} tolerances"
+        );
     }
 }
 
 /// The four moments as one vector, for differencing.
 fn moments(p: &Prediction) -> [f64; 4] {
-    [p.latent_mean, p.latent_var, p.noise_log_mean, p.noise_log_var]
+    [
+        p.latent_mean,
+        p.latent_var,
+        p.noise_log_mean,
+        p.noise_log_var,
+    ]
 }
 
 fn check_prediction_gradient(s: &dyn Surrogate, z: &[f64]) -> f64 {
     let (_, g) = s.predict_with_gradient(z);
-    let analytic = [&g.latent_mean, &g.latent_var, &g.noise_log_mean, &g.noise_log_var];
+    let analytic = [
+        &g.latent_mean,
+        &g.latent_var,
+        &g.noise_log_mean,
+        &g.noise_log_var,
+    ];
     (0..4)
         .map(|m| worst_ratio(analytic[m], |q| moments(&s.predict(q))[m], z))
         .fold(0.0, f64::max)
@@ -149,8 +176,13 @@ fn predictive_moments_match_finite_differences_in_the_input() {
         for _ in 0..SETTINGS {
             let (x, y) = data(&mut rng, 9, d);
             let layout = Layout { n: x.len(), d };
-            let v = Vhgp::from_log_parameters(&x, &y, &vhgp_params(&mut rng, layout), Priors::default())
-                .expect("well-conditioned VHGP");
+            let v = Vhgp::from_log_parameters(
+                &x,
+                &y,
+                &vhgp_params(&mut rng, layout),
+                Priors::default(),
+            )
+            .expect("well-conditioned VHGP");
             let g = Gp::from_log_parameters(&x, &y, &gp_params(&mut rng, d), Priors::default())
                 .expect("well-conditioned GP");
             let z: Vec<f64> = (0..d).map(|_| uniform(&mut rng, -0.1, 1.1)).collect();
@@ -158,7 +190,13 @@ fn predictive_moments_match_finite_differences_in_the_input() {
             worst_gp = worst_gp.max(check_prediction_gradient(&g, &z));
         }
         println!("D = {d}: worst prediction-gradient error / tolerance: VHGP {worst_vhgp:.3}, GP {worst_gp:.3}");
-        assert!(worst_vhgp <= 1.0, "D = {d}: VHGP prediction gradient off by {worst_vhgp}");
-        assert!(worst_gp <= 1.0, "D = {d}: GP prediction gradient off by {worst_gp}");
+        assert!(
+            worst_vhgp <= 1.0,
+            "D = {d}: VHGP prediction gradient off by {worst_vhgp}"
+        );
+        assert!(
+            worst_gp <= 1.0,
+            "D = {d}: GP prediction gradient off by {worst_gp}"
+        );
     }
 }
