@@ -1,0 +1,224 @@
+//! `model.json`: reproducible bit for bit, complete (every prediction can be
+//! recomputed from its fields alone, here by independent dense code), and
+//! reloaded to the same model.
+
+use nalgebra::{DMatrix, DVector};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+use serde_json::Value;
+use vbo::fit::FitSettings;
+use vbo::model::{LinearConstraint, Model, OriginalPrediction, SurrogateKind};
+
+const BOUNDS: [(f64, f64); 2] = [(0.0, 1.5), (-2.0, 3.0)];
+
+fn trials(seed: u64) -> (Vec<Vec<f64>>, Vec<f64>) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let x: Vec<Vec<f64>> = (0..18)
+        .map(|_| BOUNDS.iter().map(|(lo, hi)| rng.gen_range(*lo..*hi)).collect())
+        .collect();
+    let y = x
+        .iter()
+        .map(|t| 50.0 + 10.0 * (2.0 * t[0]).sin() + t[1] + (0.5 + 2.0 * t[0]) * rng.sample::<f64, _>(StandardNormal))
+        .collect();
+    (x, y)
+}
+
+fn fit(kind: SurrogateKind, seed: u64) -> Model {
+    let (x, y) = trials(1);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let constraint = LinearConstraint {
+        a: vec![1.0, -1.0],
+        b: 0.5,
+    };
+    Model::fit(
+        kind,
+        vec!["t1".into(), "t2".into()],
+        &BOUNDS,
+        vec![constraint],
+        &x,
+        &y,
+        &FitSettings::default(),
+        &mut rng,
+    )
+    .expect("fits")
+}
+
+#[test]
+fn same_seed_gives_a_bit_identical_file() {
+    for kind in [SurrogateKind::Vhgp, SurrogateKind::Gp] {
+        let a = fit(kind, 42).to_json().expect("serializes");
+        let b = fit(kind, 42).to_json().expect("serializes");
+        assert_eq!(a, b, "{kind:?}: two fits with seed 42 differ");
+    }
+}
+
+#[test]
+fn file_has_every_field_of_the_design() {
+    let v: Value = serde_json::from_str(&fit(SurrogateKind::Vhgp, 3).to_json().expect("serializes")).expect("json");
+    for key in [
+        "surrogate",
+        "parameters",
+        "bounds",
+        "constraints",
+        "x",
+        "y",
+        "input_transform",
+        "output_transform",
+        "kf",
+        "kg",
+        "mu0",
+        "noise_variance",
+        "lambda",
+        "jitter",
+        "priors",
+        "bound",
+        "bound_with_priors",
+        "version",
+    ] {
+        assert!(v.get(key).is_some(), "model.json lacks {key}");
+    }
+    assert_eq!(v["surrogate"], "vhgp");
+    assert_eq!(v["input_transform"]["offset"][1], -2.0);
+    assert_eq!(v["input_transform"]["scale"][1], 5.0);
+    assert!(v["kf"]["lengthscales"].as_array().is_some_and(|l| l.len() == 2));
+    assert!(v["lambda"].as_array().is_some_and(|l| l.len() == 18));
+    assert!(v["noise_variance"].is_null());
+    let g: Value = serde_json::from_str(&fit(SurrogateKind::Gp, 3).to_json().expect("serializes")).expect("json");
+    assert_eq!(g["surrogate"], "gp");
+    assert!(g["noise_variance"].as_f64().is_some_and(|n| n > 0.0));
+    assert!(g["kg"].is_null() && g["lambda"].is_null() && g["mu0"].is_null());
+}
+
+fn f64s(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .expect("array")
+        .iter()
+        .map(|e| e.as_f64().expect("number"))
+        .collect()
+}
+
+fn se(k: &Value, a: &[f64], b: &[f64]) -> f64 {
+    let ls = f64s(&k["lengthscales"]);
+    let r2: f64 = a.iter().zip(b).zip(&ls).map(|((a, b), l)| ((a - b) / l).powi(2)).sum();
+    k["variance"].as_f64().expect("variance") * (-0.5 * r2).exp()
+}
+
+/// Eq. 3-4 or 8-10 from the file's fields, with explicit inverses and the
+/// Woodbury form Σ = K_g − K_g (K_g + Λ⁻¹)⁻¹ K_g.
+fn predict_from_file(v: &Value, theta: &[f64]) -> OriginalPrediction {
+    let offset = f64s(&v["input_transform"]["offset"]);
+    let scale = f64s(&v["input_transform"]["scale"]);
+    let (ym, ys) = (
+        v["output_transform"]["mean"].as_f64().expect("mean"),
+        v["output_transform"]["std"].as_f64().expect("std"),
+    );
+    let unit = |t: &[f64]| -> Vec<f64> { t.iter().zip(offset.iter().zip(&scale)).map(|(t, (o, s))| (t - o) / s).collect() };
+    let z: Vec<Vec<f64>> = v["x"].as_array().expect("x").iter().map(|r| unit(&f64s(r))).collect();
+    let y = DVector::from_iterator(z.len(), f64s(&v["y"]).iter().map(|c| (c - ym) / ys));
+    let zs = unit(theta);
+    let n = z.len();
+    let jitter = v["jitter"].as_f64().expect("jitter");
+    let gram = |k: &Value| DMatrix::from_fn(n, n, |i, j| se(k, &z[i], &z[j]) + if i == j { jitter } else { 0.0 });
+    let cross = |k: &Value| DVector::from_fn(n, |i, _| se(k, &z[i], &zs));
+    let kf = gram(&v["kf"]);
+    let kf_star = cross(&v["kf"]);
+    let (noise, noise_log_mean, noise_log_var) = if v["surrogate"] == "gp" {
+        let s2 = v["noise_variance"].as_f64().expect("noise");
+        (DVector::from_element(n, s2), s2.ln(), 0.0)
+    } else {
+        let lambda = DVector::from_vec(f64s(&v["lambda"]));
+        let mu0 = v["mu0"].as_f64().expect("mu0");
+        let kg = gram(&v["kg"]);
+        let kg_star = cross(&v["kg"]);
+        let inner = (&kg + DMatrix::from_diagonal(&lambda.map(|l| 1.0 / l)))
+            .try_inverse()
+            .expect("K_g + Λ⁻¹ invertible");
+        let sigma = &kg - &kg * &inner * &kg;
+        let beta = lambda.add_scalar(-0.5);
+        let mu = (&kg * &beta).add_scalar(mu0);
+        let r = DVector::from_fn(n, |i, _| (mu[i] - sigma[(i, i)] / 2.0).exp());
+        let mean = kg_star.dot(&beta) + mu0;
+        let var = v["kg"]["variance"].as_f64().expect("variance") - kg_star.dot(&(&inner * &kg_star));
+        (r, mean, var)
+    };
+    let a_inv = (kf + DMatrix::from_diagonal(&noise)).try_inverse().expect("K_f + R invertible");
+    let latent_mean = kf_star.dot(&(&a_inv * &y));
+    let latent_var = v["kf"]["variance"].as_f64().expect("variance") - kf_star.dot(&(&a_inv * &kf_star));
+    let var = ys * ys * (latent_var + (noise_log_mean + noise_log_var / 2.0).exp());
+    OriginalPrediction {
+        mean: ym + ys * latent_mean,
+        var,
+        std: var.sqrt(),
+        latent_mean: ym + ys * latent_mean,
+        latent_var: ys * ys * latent_var,
+        noise_log_mean: noise_log_mean + 2.0 * ys.ln(),
+        noise_log_var,
+    }
+}
+
+fn fields(p: &OriginalPrediction) -> [f64; 7] {
+    [p.mean, p.var, p.std, p.latent_mean, p.latent_var, p.noise_log_mean, p.noise_log_var]
+}
+
+#[test]
+fn predictions_recomputed_from_the_file_alone_agree() {
+    for kind in [SurrogateKind::Vhgp, SurrogateKind::Gp] {
+        let model = fit(kind, 9);
+        let v: Value = serde_json::from_str(&model.to_json().expect("serializes")).expect("json");
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let mut worst = 0.0_f64;
+        for _ in 0..50 {
+            let theta: Vec<f64> = BOUNDS.iter().map(|(lo, hi)| rng.gen_range(*lo..*hi)).collect();
+            let ours = fields(&model.predict(&theta));
+            let theirs = fields(&predict_from_file(&v, &theta));
+            for (a, b) in ours.iter().zip(&theirs) {
+                worst = worst.max((a - b).abs() / b.abs().max(1e-3));
+            }
+        }
+        println!("{kind:?}: worst relative difference to the file-only recomputation {worst:e}");
+        assert!(worst <= 1e-6, "{kind:?}: predictions differ by {worst:e}");
+    }
+}
+
+#[test]
+fn saved_and_loaded_model_predicts_the_same() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    for kind in [SurrogateKind::Vhgp, SurrogateKind::Gp] {
+        let model = fit(kind, 5);
+        let path = dir.path().join("model.json");
+        model.save(&path).expect("saves");
+        let loaded = Model::load(&path).expect("loads");
+        assert_eq!(loaded.kind(), kind);
+        assert_eq!(loaded.parameters(), model.parameters());
+        assert_eq!(loaded.constraints(), model.constraints());
+        for theta in [[0.1, -1.0], [0.75, 0.5], [1.4, 2.9]] {
+            assert_eq!(fields(&loaded.predict(&theta)), fields(&model.predict(&theta)), "{kind:?} at {theta:?}");
+        }
+        assert_eq!(loaded.to_json().expect("serializes"), model.to_json().expect("serializes"));
+    }
+}
+
+#[test]
+fn transforms_round_trip_and_map_the_bounds_to_the_unit_box() {
+    let model = fit(SurrogateKind::Gp, 1);
+    assert_eq!(model.to_model_space(&[0.0, -2.0]), vec![0.0, 0.0]);
+    assert_eq!(model.to_model_space(&[1.5, 3.0]), vec![1.0, 1.0]);
+    let theta = [0.3, 1.7];
+    let back = model.from_model_space(&model.to_model_space(&theta));
+    assert!(back.iter().zip(&theta).all(|(a, b)| (a - b).abs() < 1e-12));
+    // The constraint t1 − t2 ≤ 0.5 holds at θ exactly when its model-space
+    // form holds at z.
+    let c = &model.constraints_in_model_space()[0];
+    for theta in [[1.0, 0.2], [1.0, 0.8]] {
+        let z = model.to_model_space(&theta);
+        let lhs: f64 = c.a.iter().zip(&z).map(|(a, z)| a * z).sum();
+        assert_eq!(lhs <= c.b, theta[0] - theta[1] <= 0.5);
+    }
+    // The surrogate predicts in model space what the model reports in
+    // original units.
+    let z = model.to_model_space(&theta);
+    let p = model.surrogate().predict(&z);
+    let o = model.output_transform();
+    assert!((model.predict(&theta).mean - (o.mean + o.std * p.mean())).abs() < 1e-9);
+}
