@@ -11,13 +11,30 @@ fn fit(kind: SurrogateKind, x: &[Vec<f64>], y: &[f64]) -> Result<Model, ModelErr
     let d = x.first().map_or(1, Vec::len);
     let names = (0..d).map(|i| format!("t{i}")).collect();
     let mut rng = ChaCha8Rng::seed_from_u64(8);
-    Model::fit(kind, names, &vec![(0.0, 1.0); d], Vec::new(), x, y, &FitSettings::default(), &mut rng)
+    Model::fit(
+        kind,
+        names,
+        &vec![(0.0, 1.0); d],
+        Vec::new(),
+        x,
+        y,
+        &FitSettings::default(),
+        &mut rng,
+    )
 }
 
 fn finite(p: &OriginalPrediction) -> bool {
-    [p.mean, p.var, p.std, p.latent_mean, p.latent_var, p.noise_log_mean, p.noise_log_var]
-        .iter()
-        .all(|v| v.is_finite())
+    [
+        p.mean,
+        p.var,
+        p.std,
+        p.latent_mean,
+        p.latent_var,
+        p.noise_log_mean,
+        p.noise_log_var,
+    ]
+    .iter()
+    .all(|v| v.is_finite())
         && p.var >= 0.0
         && p.latent_var >= 0.0
         && p.noise_log_var >= 0.0
@@ -45,8 +62,14 @@ fn fits_and_predicts_finite(x: &[Vec<f64>], y: &[f64]) -> Vec<Model> {
 fn duplicated_inputs_fit() {
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let base: Vec<f64> = (0..6).map(|_| rng.gen::<f64>()).collect();
-    let x: Vec<Vec<f64>> = base.iter().flat_map(|&v| std::iter::repeat(vec![v]).take(4)).collect();
-    let y: Vec<f64> = x.iter().map(|t| (4.0 * t[0]).sin() + 0.1 * rng.gen::<f64>()).collect();
+    let x: Vec<Vec<f64>> = base
+        .iter()
+        .flat_map(|&v| std::iter::repeat(vec![v]).take(4))
+        .collect();
+    let y: Vec<f64> = x
+        .iter()
+        .map(|t| (4.0 * t[0]).sin() + 0.1 * rng.gen::<f64>())
+        .collect();
     fits_and_predicts_finite(&x, &y);
     // Exact duplicates of input and cost: the noise can shrink to nothing.
     let y_exact: Vec<f64> = x.iter().map(|t| (4.0 * t[0]).sin()).collect();
@@ -55,11 +78,18 @@ fn duplicated_inputs_fit() {
 
 #[test]
 fn constant_cost_fits_and_predicts_the_constant() {
-    let x: Vec<Vec<f64>> = (0..10).map(|i| vec![i as f64 / 9.0, (i * 7 % 10) as f64 / 9.0]).collect();
+    let x: Vec<Vec<f64>> = (0..10)
+        .map(|i| vec![i as f64 / 9.0, (i * 7 % 10) as f64 / 9.0])
+        .collect();
     let y = vec![3.25; 10];
     for model in fits_and_predicts_finite(&x, &y) {
         let p = model.predict(&[0.4, 0.6]);
-        assert!((p.mean - 3.25).abs() < 1e-3, "{:?}: mean {}", model.kind(), p.mean);
+        assert!(
+            (p.mean - 3.25).abs() < 1e-3,
+            "{:?}: mean {}",
+            model.kind(),
+            p.mean
+        );
     }
 }
 
@@ -75,7 +105,12 @@ fn costs_of_magnitude_a_million_fit_in_scale() {
     for model in fits_and_predicts_finite(&x, &y) {
         let p = model.predict(&[0.5]);
         let truth = 1e6 + 2e5 * 1.5_f64.sin();
-        assert!((p.mean - truth).abs() < 1e-2 * 2e5, "{:?}: mean {} vs {truth}", model.kind(), p.mean);
+        assert!(
+            (p.mean - truth).abs() < 1e-2 * 2e5,
+            "{:?}: mean {} vs {truth}",
+            model.kind(),
+            p.mean
+        );
     }
 }
 
@@ -83,21 +118,49 @@ fn costs_of_magnitude_a_million_fit_in_scale() {
 fn bad_data_is_refused_with_a_clear_error() {
     let x = vec![vec![0.1], vec![0.5], vec![0.9]];
     let err = fit(SurrogateKind::Vhgp, &x, &[1.0, f64::NAN, 2.0]).expect_err("NaN cost");
-    assert!(matches!(err, ModelError::Data(DataError::NonFiniteCost { row: 1, .. })), "{err}");
+    assert!(
+        matches!(
+            err,
+            ModelError::Data(DataError::NonFiniteCost { row: 1, .. })
+        ),
+        "{err}"
+    );
     assert!(err.to_string().contains("row 1"), "{err}");
 
     let err = fit(SurrogateKind::Gp, &x, &[1.0, f64::INFINITY, 2.0]).expect_err("infinite cost");
-    assert!(matches!(err, ModelError::Data(DataError::NonFiniteCost { row: 1, .. })), "{err}");
+    assert!(
+        matches!(
+            err,
+            ModelError::Data(DataError::NonFiniteCost { row: 1, .. })
+        ),
+        "{err}"
+    );
 
     let err = fit(SurrogateKind::Vhgp, &x[..1], &[1.0]).expect_err("one point");
-    assert!(matches!(err, ModelError::Data(DataError::TooFew(1))), "{err}");
+    assert!(
+        matches!(err, ModelError::Data(DataError::TooFew(1))),
+        "{err}"
+    );
 
     let ragged = vec![vec![0.1], vec![0.5, 0.2], vec![0.9]];
     let err = fit(SurrogateKind::Vhgp, &ragged, &[1.0, 2.0, 3.0]).expect_err("ragged");
-    assert!(matches!(err, ModelError::Data(DataError::Ragged { row: 1, got: 2, expected: 1 })), "{err}");
+    assert!(
+        matches!(
+            err,
+            ModelError::Data(DataError::Ragged {
+                row: 1,
+                got: 2,
+                expected: 1
+            })
+        ),
+        "{err}"
+    );
 
     let err = fit(SurrogateKind::Vhgp, &x, &[1.0, 2.0]).expect_err("length mismatch");
-    assert!(matches!(err, ModelError::Data(DataError::LengthMismatch { .. })), "{err}");
+    assert!(
+        matches!(err, ModelError::Data(DataError::LengthMismatch { .. })),
+        "{err}"
+    );
 
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let err = Model::fit(
@@ -124,5 +187,8 @@ fn bad_data_is_refused_with_a_clear_error() {
         &mut rng,
     )
     .expect_err("two names, one column");
-    assert!(matches!(err, ModelError::NameCount { names: 2, dim: 1 }), "{err}");
+    assert!(
+        matches!(err, ModelError::NameCount { names: 2, dim: 1 }),
+        "{err}"
+    );
 }

@@ -15,11 +15,20 @@ const BOUNDS: [(f64, f64); 2] = [(0.0, 1.5), (-2.0, 3.0)];
 fn trials(seed: u64) -> (Vec<Vec<f64>>, Vec<f64>) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let x: Vec<Vec<f64>> = (0..18)
-        .map(|_| BOUNDS.iter().map(|(lo, hi)| rng.gen_range(*lo..*hi)).collect())
+        .map(|_| {
+            BOUNDS
+                .iter()
+                .map(|(lo, hi)| rng.gen_range(*lo..*hi))
+                .collect()
+        })
         .collect();
     let y = x
         .iter()
-        .map(|t| 50.0 + 10.0 * (2.0 * t[0]).sin() + t[1] + (0.5 + 2.0 * t[0]) * rng.sample::<f64, _>(StandardNormal))
+        .map(|t| {
+            50.0 + 10.0 * (2.0 * t[0]).sin()
+                + t[1]
+                + (0.5 + 2.0 * t[0]) * rng.sample::<f64, _>(StandardNormal)
+        })
         .collect();
     (x, y)
 }
@@ -55,7 +64,9 @@ fn same_seed_gives_a_bit_identical_file() {
 
 #[test]
 fn file_has_every_field_of_the_design() {
-    let v: Value = serde_json::from_str(&fit(SurrogateKind::Vhgp, 3).to_json().expect("serializes")).expect("json");
+    let v: Value =
+        serde_json::from_str(&fit(SurrogateKind::Vhgp, 3).to_json().expect("serializes"))
+            .expect("json");
     for key in [
         "surrogate",
         "parameters",
@@ -81,10 +92,13 @@ fn file_has_every_field_of_the_design() {
     assert_eq!(v["surrogate"], "vhgp");
     assert_eq!(v["input_transform"]["offset"][1], -2.0);
     assert_eq!(v["input_transform"]["scale"][1], 5.0);
-    assert!(v["kf"]["lengthscales"].as_array().is_some_and(|l| l.len() == 2));
+    assert!(v["kf"]["lengthscales"]
+        .as_array()
+        .is_some_and(|l| l.len() == 2));
     assert!(v["lambda"].as_array().is_some_and(|l| l.len() == 18));
     assert!(v["noise_variance"].is_null());
-    let g: Value = serde_json::from_str(&fit(SurrogateKind::Gp, 3).to_json().expect("serializes")).expect("json");
+    let g: Value = serde_json::from_str(&fit(SurrogateKind::Gp, 3).to_json().expect("serializes"))
+        .expect("json");
     assert_eq!(g["surrogate"], "gp");
     assert!(g["noise_variance"].as_f64().is_some_and(|n| n > 0.0));
     assert!(g["kg"].is_null() && g["lambda"].is_null() && g["mu0"].is_null());
@@ -100,7 +114,12 @@ fn f64s(v: &Value) -> Vec<f64> {
 
 fn se(k: &Value, a: &[f64], b: &[f64]) -> f64 {
     let ls = f64s(&k["lengthscales"]);
-    let r2: f64 = a.iter().zip(b).zip(&ls).map(|((a, b), l)| ((a - b) / l).powi(2)).sum();
+    let r2: f64 = a
+        .iter()
+        .zip(b)
+        .zip(&ls)
+        .map(|((a, b), l)| ((a - b) / l).powi(2))
+        .sum();
     k["variance"].as_f64().expect("variance") * (-0.5 * r2).exp()
 }
 
@@ -113,13 +132,27 @@ fn predict_from_file(v: &Value, theta: &[f64]) -> OriginalPrediction {
         v["output_transform"]["mean"].as_f64().expect("mean"),
         v["output_transform"]["std"].as_f64().expect("std"),
     );
-    let unit = |t: &[f64]| -> Vec<f64> { t.iter().zip(offset.iter().zip(&scale)).map(|(t, (o, s))| (t - o) / s).collect() };
-    let z: Vec<Vec<f64>> = v["x"].as_array().expect("x").iter().map(|r| unit(&f64s(r))).collect();
+    let unit = |t: &[f64]| -> Vec<f64> {
+        t.iter()
+            .zip(offset.iter().zip(&scale))
+            .map(|(t, (o, s))| (t - o) / s)
+            .collect()
+    };
+    let z: Vec<Vec<f64>> = v["x"]
+        .as_array()
+        .expect("x")
+        .iter()
+        .map(|r| unit(&f64s(r)))
+        .collect();
     let y = DVector::from_iterator(z.len(), f64s(&v["y"]).iter().map(|c| (c - ym) / ys));
     let zs = unit(theta);
     let n = z.len();
     let jitter = v["jitter"].as_f64().expect("jitter");
-    let gram = |k: &Value| DMatrix::from_fn(n, n, |i, j| se(k, &z[i], &z[j]) + if i == j { jitter } else { 0.0 });
+    let gram = |k: &Value| {
+        DMatrix::from_fn(n, n, |i, j| {
+            se(k, &z[i], &z[j]) + if i == j { jitter } else { 0.0 }
+        })
+    };
     let cross = |k: &Value| DVector::from_fn(n, |i, _| se(k, &z[i], &zs));
     let kf = gram(&v["kf"]);
     let kf_star = cross(&v["kf"]);
@@ -139,12 +172,16 @@ fn predict_from_file(v: &Value, theta: &[f64]) -> OriginalPrediction {
         let mu = (&kg * &beta).add_scalar(mu0);
         let r = DVector::from_fn(n, |i, _| (mu[i] - sigma[(i, i)] / 2.0).exp());
         let mean = kg_star.dot(&beta) + mu0;
-        let var = v["kg"]["variance"].as_f64().expect("variance") - kg_star.dot(&(&inner * &kg_star));
+        let var =
+            v["kg"]["variance"].as_f64().expect("variance") - kg_star.dot(&(&inner * &kg_star));
         (r, mean, var)
     };
-    let a_inv = (kf + DMatrix::from_diagonal(&noise)).try_inverse().expect("K_f + R invertible");
+    let a_inv = (kf + DMatrix::from_diagonal(&noise))
+        .try_inverse()
+        .expect("K_f + R invertible");
     let latent_mean = kf_star.dot(&(&a_inv * &y));
-    let latent_var = v["kf"]["variance"].as_f64().expect("variance") - kf_star.dot(&(&a_inv * &kf_star));
+    let latent_var =
+        v["kf"]["variance"].as_f64().expect("variance") - kf_star.dot(&(&a_inv * &kf_star));
     let var = ys * ys * (latent_var + (noise_log_mean + noise_log_var / 2.0).exp());
     OriginalPrediction {
         mean: ym + ys * latent_mean,
@@ -158,7 +195,15 @@ fn predict_from_file(v: &Value, theta: &[f64]) -> OriginalPrediction {
 }
 
 fn fields(p: &OriginalPrediction) -> [f64; 7] {
-    [p.mean, p.var, p.std, p.latent_mean, p.latent_var, p.noise_log_mean, p.noise_log_var]
+    [
+        p.mean,
+        p.var,
+        p.std,
+        p.latent_mean,
+        p.latent_var,
+        p.noise_log_mean,
+        p.noise_log_var,
+    ]
 }
 
 #[test]
@@ -169,7 +214,10 @@ fn predictions_recomputed_from_the_file_alone_agree() {
         let mut rng = ChaCha8Rng::seed_from_u64(4);
         let mut worst = 0.0_f64;
         for _ in 0..50 {
-            let theta: Vec<f64> = BOUNDS.iter().map(|(lo, hi)| rng.gen_range(*lo..*hi)).collect();
+            let theta: Vec<f64> = BOUNDS
+                .iter()
+                .map(|(lo, hi)| rng.gen_range(*lo..*hi))
+                .collect();
             let ours = fields(&model.predict(&theta));
             let theirs = fields(&predict_from_file(&v, &theta));
             for (a, b) in ours.iter().zip(&theirs) {
@@ -193,9 +241,16 @@ fn saved_and_loaded_model_predicts_the_same() {
         assert_eq!(loaded.parameters(), model.parameters());
         assert_eq!(loaded.constraints(), model.constraints());
         for theta in [[0.1, -1.0], [0.75, 0.5], [1.4, 2.9]] {
-            assert_eq!(fields(&loaded.predict(&theta)), fields(&model.predict(&theta)), "{kind:?} at {theta:?}");
+            assert_eq!(
+                fields(&loaded.predict(&theta)),
+                fields(&model.predict(&theta)),
+                "{kind:?} at {theta:?}"
+            );
         }
-        assert_eq!(loaded.to_json().expect("serializes"), model.to_json().expect("serializes"));
+        assert_eq!(
+            loaded.to_json().expect("serializes"),
+            model.to_json().expect("serializes")
+        );
     }
 }
 

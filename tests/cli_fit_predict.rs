@@ -1,0 +1,206 @@
+//! `vbo fit` and `vbo predict` as a user runs them: an evaluation CSV in,
+//! model.json out, predictions as CSV with the columns of DESIGN.md, and bad
+//! data refused with a message naming the line or column.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn vbo(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_vbo"))
+        .args(args)
+        .output()
+        .expect("runs vbo")
+}
+
+fn write(path: &Path, text: &str) {
+    std::fs::write(path, text).expect("writes");
+}
+
+fn evaluations() -> String {
+    let mut s = String::from("iteration,phase,a,b,cost,note\n");
+    for i in 0..16 {
+        let a = (i as f64 * 0.37) % 1.0;
+        let b = (i as f64 * 0.61) % 1.0 * 2.0;
+        let cost = (3.0 * a).sin() + b * b + 0.05 * ((i * 7 % 5) as f64 - 2.0);
+        s.push_str(&format!("{i},random,{a},{b},{cost},x\n"));
+    }
+    s
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn fit_then_predict_writes_the_documented_columns() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let data = dir.path().join("evaluations.csv");
+    let model = dir.path().join("model.json");
+    let at = dir.path().join("at.csv");
+    write(&data, &evaluations());
+    write(&at, "b,a\n0.5,0.25\n1.5,0.75\n");
+    for (surrogate, priors) in [("vhgp", "default"), ("gp", "none")] {
+        let d = data.to_str().expect("utf-8 path");
+        let m = model.to_str().expect("utf-8 path");
+        let o = vbo(&[
+            "fit",
+            "--data",
+            d,
+            "--params",
+            "a,b",
+            "--surrogate",
+            surrogate,
+            "--seed",
+            "3",
+            "--out",
+            m,
+            "--priors",
+            priors,
+        ]);
+        assert!(o.status.success(), "fit failed: {}", stderr(&o));
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&model).expect("model written"))
+                .expect("json");
+        assert_eq!(json["surrogate"], surrogate);
+        assert_eq!(json["parameters"], serde_json::json!(["a", "b"]));
+        assert_eq!(json["priors"].is_null(), priors == "none");
+
+        let o = vbo(&[
+            "predict",
+            "--model",
+            m,
+            "--at",
+            at.to_str().expect("utf-8 path"),
+        ]);
+        assert!(o.status.success(), "predict failed: {}", stderr(&o));
+        let text = String::from_utf8(o.stdout).expect("utf-8");
+        let mut lines = text.lines();
+        assert_eq!(
+            lines.next(),
+            Some("a,b,mean,var,std,latent_mean,latent_var,noise_log_mean,noise_log_var")
+        );
+        let rows: Vec<Vec<f64>> = lines
+            .map(|l| l.split(',').map(|v| v.parse().expect("number")).collect())
+            .collect();
+        assert_eq!(rows.len(), 2);
+        assert_eq!(
+            (rows[0][0], rows[0][1]),
+            (0.25, 0.5),
+            "parameters in the model's order"
+        );
+        for r in &rows {
+            assert!(r.iter().all(|v| v.is_finite()));
+            assert!(
+                (r[4] - r[3].sqrt()).abs() <= 1e-12 * r[4].max(1.0),
+                "std = √var"
+            );
+        }
+
+        let out = dir.path().join("pred.csv");
+        let o = vbo(&[
+            "predict",
+            "--model",
+            m,
+            "--at",
+            at.to_str().expect("utf-8 path"),
+            "--out",
+            out.to_str().expect("utf-8 path"),
+        ]);
+        assert!(
+            o.status.success() && o.stdout.is_empty(),
+            "predict --out: {}",
+            stderr(&o)
+        );
+        assert_eq!(
+            std::fs::read_to_string(&out)
+                .expect("written")
+                .lines()
+                .count(),
+            3
+        );
+    }
+}
+
+fn refused(csv: &str, params: &str, expect: &[&str]) {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let data = dir.path().join("data.csv");
+    write(&data, csv);
+    let out = dir.path().join("model.json");
+    let o = vbo(&[
+        "fit",
+        "--data",
+        data.to_str().expect("utf-8 path"),
+        "--params",
+        params,
+        "--out",
+        out.to_str().expect("utf-8 path"),
+    ]);
+    assert!(!o.status.success(), "accepted {csv:?}");
+    let err = stderr(&o);
+    for e in expect {
+        assert!(err.contains(e), "message {err:?} lacks {e:?}");
+    }
+    assert!(!out.exists(), "wrote a model from bad data");
+}
+
+#[test]
+fn bad_data_files_are_refused_naming_the_problem() {
+    refused(
+        "a,b,cost\n0.1,0.2,1.0\n0.3,0.4,nan\n0.5,0.6,2\n",
+        "a,b",
+        &["line 3", "\"cost\"", "not finite"],
+    );
+    refused(
+        "a,b,cost\n0.1,0.2,1.0\n0.3,oops,1.5\n",
+        "a,b",
+        &["line 3", "\"b\"", "not a number"],
+    );
+    refused(
+        "a,b,cost\n0.1,0.2,1.0\n0.3,0.4,1.5\n",
+        "a,c",
+        &["\"c\"", "a, b, cost"],
+    );
+    refused(
+        "a,b,cost\n0.1,0.2,1.0\n0.3,0.4\n0.5,0.6,2\n",
+        "a,b",
+        &["line 3", "2 fields", "3"],
+    );
+    refused(
+        "a,b,cost\n0.1,0.2,1.0\n",
+        "a,b",
+        &["1 data rows", "at least 2"],
+    );
+    refused("a,b\n0.1,0.2\n0.3,0.4\n", "a,b", &["\"cost\""]);
+}
+
+#[test]
+fn unknown_surrogate_and_priors_are_refused() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let data = dir.path().join("data.csv");
+    write(&data, &evaluations());
+    let d = data.to_str().expect("utf-8 path");
+    let o = vbo(&[
+        "fit",
+        "--data",
+        d,
+        "--params",
+        "a,b",
+        "--surrogate",
+        "svm",
+        "--out",
+        "m.json",
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("svm"),
+        "{}",
+        stderr(&o)
+    );
+    let o = vbo(&[
+        "fit", "--data", d, "--params", "a,b", "--priors", "flat", "--out", "m.json",
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("flat"),
+        "{}",
+        stderr(&o)
+    );
+}
