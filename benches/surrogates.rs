@@ -1,0 +1,79 @@
+//! Surrogate speed: the VHGP bound F (eq. 7) with its gradient at N = 20,
+//! 45, 100 (D = 3), and a full VHGP fit (10 random restarts plus the GP
+//! start) at N = 45, D = 3 on Hartmann-3 with input-dependent noise.
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+use vbo::fit::{FitSettings, BASE_JITTER};
+use vbo::vhgp::{self, Layout, Vhgp};
+
+/// Hartmann-3 (to be minimized, range about [−3.86, 0]) on [0, 1]³.
+fn hartmann3(x: &[f64]) -> f64 {
+    const A: [[f64; 3]; 4] = [
+        [3.0, 10.0, 30.0],
+        [0.1, 10.0, 35.0],
+        [3.0, 10.0, 30.0],
+        [0.1, 10.0, 35.0],
+    ];
+    const P: [[f64; 3]; 4] = [
+        [0.3689, 0.1170, 0.2673],
+        [0.4699, 0.4387, 0.7470],
+        [0.1091, 0.8732, 0.5547],
+        [0.0381, 0.5743, 0.8828],
+    ];
+    const C: [f64; 4] = [1.0, 1.2, 3.0, 3.2];
+    -(0..4)
+        .map(|i| {
+            C[i] * (-(0..3)
+                .map(|j| A[i][j] * (x[j] - P[i][j]).powi(2))
+                .sum::<f64>())
+            .exp()
+        })
+        .sum::<f64>()
+}
+
+/// N noisy Hartmann-3 trials with noise std 0.05 + 0.5 x₁, standardized.
+fn data(n: usize, seed: u64) -> (Vec<Vec<f64>>, Vec<f64>) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let x: Vec<Vec<f64>> = (0..n)
+        .map(|_| (0..3).map(|_| rng.gen::<f64>()).collect())
+        .collect();
+    let y: Vec<f64> = x
+        .iter()
+        .map(|t| hartmann3(t) + (0.05 + 0.5 * t[0]) * rng.sample::<f64, _>(StandardNormal))
+        .collect();
+    let mean = y.iter().sum::<f64>() / n as f64;
+    let std = (y.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt();
+    (x, y.iter().map(|v| (v - mean) / std).collect())
+}
+
+fn benches(c: &mut Criterion) {
+    let mut group = c.benchmark_group("vhgp_bound_and_gradient_d3");
+    for n in [20, 45, 100] {
+        let (x, y) = data(n, 1);
+        let layout = Layout { n, d: 3 };
+        let mut p = vec![0.5_f64.ln(); n];
+        p.extend([0.0, -1.5, -1.5, -1.5, -1.0, -1.0, -1.0, -1.0, -2.0]);
+        assert_eq!(p.len(), layout.len());
+        group.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
+            b.iter(|| vhgp::bound(&x, &y, &p, BASE_JITTER).expect("factorizes"))
+        });
+    }
+    group.finish();
+
+    let (x, y) = data(45, 2);
+    let mut fit = c.benchmark_group("vhgp_fit");
+    fit.sample_size(10);
+    fit.bench_function("n45_d3_hartmann3_10_restarts", |b| {
+        b.iter(|| {
+            let mut rng = ChaCha8Rng::seed_from_u64(3);
+            Vhgp::fit(&x, &y, &FitSettings::default(), &mut rng).expect("fits")
+        })
+    });
+    fit.finish();
+}
+
+criterion_group!(surrogates, benches);
+criterion_main!(surrogates);
