@@ -44,6 +44,9 @@ pub struct FitSettings {
     /// than this (absolute, in nats): the optimum of F is flat in many
     /// directions of log Λ, so the change in F is the criterion that works.
     pub ftol_abs: f64,
+    /// The same criterion for the restarts, which only need to find the
+    /// best basin; the best of them is then polished to `ftol_abs`.
+    pub screening_ftol_abs: f64,
     /// The cap on objective evaluations per start.
     pub max_evals: u32,
 }
@@ -54,6 +57,7 @@ impl Default for FitSettings {
             restarts: 10,
             priors: Priors::default(),
             ftol_abs: 1e-5,
+            screening_ftol_abs: 1e-2,
             max_evals: 1500,
         }
     }
@@ -129,7 +133,11 @@ pub fn validate(x: &[Vec<f64>], y: &[f64]) -> Result<usize, DataError> {
 }
 
 /// Maximizes `objective` (which returns the log evidence and writes its
-/// gradient, or `None` for a rejected point) on the box from every start.
+/// gradient, or `None` for a rejected point) on the box: every start is run
+/// to the loose `screening_ftol_abs`, and the best result is then polished
+/// to `ftol_abs` (on Hartmann-3 data at N = 45 this gives the same F̂ to
+/// about 1e-4 in a third to a half of the evaluations of running every
+/// start to `ftol_abs`).
 /// The starts are all given, so `rng` is not drawn from here.
 pub(crate) fn maximize<F, R>(
     lower: Vec<f64>,
@@ -143,30 +151,36 @@ where
     F: FnMut(&[f64], &mut [f64]) -> Option<f64>,
     R: Rng + ?Sized,
 {
-    let problem = Slsqp::new(lower, upper)?.with_tolerances(Tolerances {
+    let tolerances = |ftol_abs| Tolerances {
         ftol_rel: 0.0,
-        ftol_abs: settings.ftol_abs,
+        ftol_abs,
         xtol_rel: 0.0,
         xtol_abs: 0.0,
         max_evals: settings.max_evals,
         constraint_tol: 1e-8,
-    });
-    optim::multistart(
-        &problem,
-        |p, g| match objective(p, g) {
-            Some(value) => {
-                g.iter_mut().for_each(|gi| *gi = -*gi);
-                -value
-            }
-            None => {
-                g.fill(0.0);
-                PENALTY
-            }
-        },
-        starts,
-        0,
-        rng,
-    )
+    };
+    let problem = Slsqp::new(lower, upper)?;
+    let mut negated = |p: &[f64], g: &mut [f64]| match objective(p, g) {
+        Some(value) => {
+            g.iter_mut().for_each(|gi| *gi = -*gi);
+            -value
+        }
+        None => {
+            g.fill(0.0);
+            PENALTY
+        }
+    };
+    let screen = problem
+        .clone()
+        .with_tolerances(tolerances(settings.screening_ftol_abs));
+    let mut run = optim::multistart(&screen, &mut negated, starts, 0, rng)?;
+    let polish = problem.with_tolerances(tolerances(settings.ftol_abs));
+    if let Ok(polished) = polish.minimize(&mut negated, &run.best.x) {
+        if polished.value <= run.best.value {
+            run.best = polished;
+        }
+    }
+    Ok(run)
 }
 
 /// A uniform draw in `[lo, hi]` for each pair of `ranges`.

@@ -181,6 +181,8 @@ struct Factors {
     q: DMatrix<f64>,
     /// K_g Q (with the jittered K_g).
     kg_q: DMatrix<f64>,
+    /// K_g Q K_g.
+    kg_q_kg: DMatrix<f64>,
     /// Σ = K_g − K_g Q K_g.
     sigma: DMatrix<f64>,
     /// R's diagonal, exp(μ_i − Σ_ii/2).
@@ -228,7 +230,8 @@ impl Factors {
         let b_inv = spd_inverse(&chol_b);
         let q = DMatrix::from_fn(n, n, |i, j| sqrt_lambda[i] * b_inv[(i, j)] * sqrt_lambda[j]);
         let kg_q = &kg_jittered * &q;
-        let sigma = &kg_jittered - &kg_q * &kg_jittered;
+        let kg_q_kg = &kg_q * &kg_jittered;
+        let sigma = &kg_jittered - &kg_q_kg;
         let beta = lambda.add_scalar(-0.5);
         let mu = (&kg_jittered * &beta).add_scalar(mu0);
         let r = DVector::from_fn(n, |i, _| (mu[i] - 0.5 * sigma[(i, i)]).exp());
@@ -246,6 +249,7 @@ impl Factors {
             b_inv,
             q,
             kg_q,
+            kg_q_kg,
             sigma,
             r,
             posterior,
@@ -282,33 +286,33 @@ impl Factors {
         let g_s = g_mu.map(|a| -0.5 * a - 0.25);
 
         // ∂F/∂K_g: through μ = K_g β + μ₀1 (g_μ βᵀ), through
-        // Σ = (K_g⁻¹ + Λ)⁻¹ with dΣ = M dK_g Mᵀ, M = I − K_g Q (Mᵀ G_s M),
-        // and −KL (−½ Q K_g Q − ½ β βᵀ).
-        let mut m = -&self.kg_q;
-        for i in 0..n {
-            m[(i, i)] += 1.0;
+        // Σ = (K_g⁻¹ + Λ)⁻¹ with dΣ = M dK_g Mᵀ, M = I − T, T = K_g Q
+        // (Mᵀ G_s M), and −KL (−½ Q K_g Q − ½ β βᵀ). As Q K_g Q = Q T, the
+        // two cubic terms share one product:
+        // Mᵀ G_s M − ½ Q T = G_s − Tᵀ G_s − G_s T + (Tᵀ G_s − ½ Q) T.
+        let t = &self.kg_q;
+        let c = DMatrix::from_fn(n, n, |i, j| t[(j, i)] * g_s[j] - 0.5 * self.q[(i, j)]);
+        let mut w_g = c * t;
+        for j in 0..n {
+            for i in 0..n {
+                w_g[(i, j)] -= t[(j, i)] * g_s[j] + g_s[i] * t[(i, j)];
+            }
+            w_g[(j, j)] += g_s[j];
         }
-        let mut gs_m = m.clone();
-        for i in 0..n {
-            gs_m.row_mut(i).scale_mut(g_s[i]);
-        }
-        let q_kg_q = &self.q * &self.kg_q;
-        let mut w_g = m.transpose() * gs_m;
-        w_g -= &q_kg_q * 0.5;
         w_g.ger(0.5, &g_mu, &self.beta, 1.0);
         w_g.ger(0.5, &self.beta, &g_mu, 1.0);
         w_g.ger(-0.5, &self.beta, &self.beta, 1.0);
 
         // ∂F/∂log λ_k = λ_k [(K_g g_μ)_k − Σ_i g_s,i Σ_ik² − (K_g β)_k]
-        //               − ½ Σ_j (Q K_g Q)_kj (K_g)_kj.
+        //               − ½ Σ_j (Q K_g Q)_kj (K_g)_kj,
+        // and Σ_j (Q K_g Q)_kj (K_g)_kj = Σ_m Q_mk (K_g Q K_g)_mk.
         let kg_gmu = kg * &g_mu;
         let kg_beta = kg * &self.beta;
         let mut grad = Vec::with_capacity(n + 2 * x[0].len() + 3);
         for k in 0..n {
-            let sigma_term: f64 = (0..n)
-                .map(|i| g_s[i] * self.sigma[(i, k)] * self.sigma[(i, k)])
-                .sum();
-            let kl_term: f64 = (0..n).map(|j| q_kg_q[(k, j)] * kg[(k, j)]).sum();
+            let sigma_k = self.sigma.column(k);
+            let sigma_term: f64 = sigma_k.iter().zip(g_s.iter()).map(|(s, g)| g * s * s).sum();
+            let kl_term = self.q.column(k).dot(&self.kg_q_kg.column(k));
             grad.push(self.lambda[k] * (kg_gmu[k] - sigma_term - kg_beta[k]) - 0.5 * kl_term);
         }
         grad.extend(self.posterior.kernel.log_gradient(x, &self.kf_gram, &w_a));
