@@ -36,9 +36,7 @@ fn vhgp_recovers_rising_noise_that_the_gp_misses() {
         .map(|xi| f(xi[0]) + noise_std(xi[0]) * rng.sample::<f64, _>(StandardNormal))
         .collect();
     let bounds = [(0.0, 1.0)];
-    // Two random restarts besides the GP start keep this N = 200 fit (205
-    // parameters) within the test budget.
-    let vhgp = fit(SurrogateKind::Vhgp, &x, &y, &bounds, 2, 2);
+    let vhgp = fit(SurrogateKind::Vhgp, &x, &y, &bounds, 2, 10);
     let gp = fit(SurrogateKind::Gp, &x, &y, &bounds, 2, 10);
 
     let tests: Vec<f64> = (0..100).map(|i| (i as f64 + 0.5) / 100.0).collect();
