@@ -16,6 +16,7 @@ pub mod gp;
 pub mod grid;
 pub mod journal;
 pub mod kernel;
+mod linalg;
 pub mod model;
 pub mod objective;
 pub mod optim;
