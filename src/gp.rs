@@ -132,7 +132,7 @@ pub struct Gp {
 /// Where random restarts start: a moderate corner of the clamped box.
 fn start_ranges(dim: usize) -> Vec<(f64, f64)> {
     let mut r = vec![(-1.0, 1.0)];
-    r.extend(std::iter::repeat((0.05_f64.ln(), 2.0_f64.ln())).take(dim));
+    r.extend(std::iter::repeat_n((0.05_f64.ln(), 2.0_f64.ln()), dim));
     r.push((-6.0, 0.0));
     r
 }
@@ -140,7 +140,7 @@ fn start_ranges(dim: usize) -> Vec<(f64, f64)> {
 /// The clamped box for `p` (see [`limits`]).
 fn boxes(dim: usize) -> (Vec<f64>, Vec<f64>) {
     let mut r = vec![limits::KF_LOG_VARIANCE];
-    r.extend(std::iter::repeat(limits::LOG_LENGTHSCALE).take(dim));
+    r.extend(std::iter::repeat_n(limits::LOG_LENGTHSCALE, dim));
     r.push(limits::LOG_NOISE);
     r.into_iter().unzip()
 }

@@ -21,7 +21,9 @@ use crate::scenario::Scenario;
 /// Why a grid could not be computed.
 #[derive(Debug, thiserror::Error)]
 pub enum GridError {
-    #[error("--resolution must be at least 1 and --repeat at least 2 (got {resolution} and {repeat})")]
+    #[error(
+        "--resolution must be at least 1 and --repeat at least 2 (got {resolution} and {repeat})"
+    )]
     Size { resolution: usize, repeat: usize },
     #[error("{path}: {source}")]
     Io {
@@ -89,7 +91,10 @@ pub fn cell(
     repeat: usize,
     seed: u64,
 ) -> Result<Cell, GridError> {
-    let reached = objective.extra_columns().iter().position(|c| c == "reached");
+    let reached = objective
+        .extra_columns()
+        .iter()
+        .position(|c| c == "reached");
     let trials: Vec<_> = (0..repeat)
         .into_par_iter()
         .map(|r| {
@@ -157,11 +162,14 @@ pub fn run(
     if resolution == 0 || repeat < 2 {
         return Err(GridError::Size { resolution, repeat });
     }
-    let objective = scenario.objective.build().map_err(|source| GridError::Trial {
-        cell: 0,
-        theta: Vec::new(),
-        source,
-    })?;
+    let objective = scenario
+        .objective
+        .build()
+        .map_err(|source| GridError::Trial {
+            cell: 0,
+            theta: Vec::new(),
+            source,
+        })?;
     let io = |source| GridError::Io {
         path: out.display().to_string(),
         source,
@@ -206,7 +214,9 @@ fn done_cells(out: &Path, head: &str, cells: &[Vec<f64>]) -> Result<usize, GridE
     let mut first = true;
     loop {
         buf.clear();
-        let n = reader.read_line(&mut buf).map_err(|e| existing(e.to_string()))?;
+        let n = reader
+            .read_line(&mut buf)
+            .map_err(|e| existing(e.to_string()))?;
         if n == 0 || !buf.ends_with('\n') {
             break;
         }
@@ -240,6 +250,7 @@ fn done_cells(out: &Path, head: &str, cells: &[Vec<f64>]) -> Result<usize, GridE
         .write(true)
         .open(out)
         .map_err(|e| existing(e.to_string()))?;
-    file.set_len(good_len).map_err(|e| existing(e.to_string()))?;
+    file.set_len(good_len)
+        .map_err(|e| existing(e.to_string()))?;
     Ok(rows)
 }

@@ -451,7 +451,10 @@ fn grid(args: GridArgs) -> anyhow::Result<()> {
     let mut first = true;
     let mut report = |done: usize, total: usize| {
         if first && done > 0 {
-            eprintln!("resuming after {done} finished cells of {}", args.out.display());
+            eprintln!(
+                "resuming after {done} finished cells of {}",
+                args.out.display()
+            );
         }
         first = false;
         match &bar {
@@ -459,15 +462,26 @@ fn grid(args: GridArgs) -> anyhow::Result<()> {
                 bar.set_length(total as u64);
                 bar.set_position(done as u64);
             }
-            None if done % 20 == 0 || done == total => eprintln!("cell {done}/{total}"),
+            None if done.is_multiple_of(20) || done == total => eprintln!("cell {done}/{total}"),
             None => {}
         }
     };
-    let cells = vbo::grid::run(&scenario, args.resolution, args.repeat, args.seed, &args.out, &mut report)?;
+    let cells = vbo::grid::run(
+        &scenario,
+        args.resolution,
+        args.repeat,
+        args.seed,
+        &args.out,
+        &mut report,
+    )?;
     if let Some(bar) = &bar {
         bar.finish_and_clear();
     }
-    eprintln!("{cells} cells x {} trials written to {}", args.repeat, args.out.display());
+    eprintln!(
+        "{cells} cells x {} trials written to {}",
+        args.repeat,
+        args.out.display()
+    );
     Ok(())
 }
 

@@ -35,7 +35,7 @@
 //!
 //! [acquisition]
 //! restarts = 25
-//! nodes = 20
+//! nodes = 80
 //!
 //! [report]
 //! kappas = [1.5, -1.5]
@@ -322,11 +322,10 @@ fn default_acquisition_restarts() -> Spanned<i64> {
     Spanned::new(0..0, 25)
 }
 
-/// The Gauss-Hermite node count used unless a scenario says otherwise.
-pub const DEFAULT_NODES: usize = 20;
-
+/// The Gauss-Hermite node count used unless a scenario says otherwise
+/// (chosen by the acquisition's accuracy test).
 fn default_nodes() -> Spanned<i64> {
-    Spanned::new(0..0, DEFAULT_NODES as i64)
+    Spanned::new(0..0, crate::acquisition::DEFAULT_NODES as i64)
 }
 
 #[derive(Deserialize)]

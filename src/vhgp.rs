@@ -154,9 +154,9 @@ impl Layout {
     ) -> Vec<(f64, f64)> {
         let mut r = vec![lambda; self.n];
         r.push(kf_var);
-        r.extend(std::iter::repeat(kf_len).take(self.d));
+        r.extend(std::iter::repeat_n(kf_len, self.d));
         r.push(kg_var);
-        r.extend(std::iter::repeat(kg_len).take(self.d));
+        r.extend(std::iter::repeat_n(kg_len, self.d));
         r.push(mu0);
         r
     }

@@ -64,7 +64,7 @@ fn duplicated_inputs_fit() {
     let base: Vec<f64> = (0..6).map(|_| rng.gen::<f64>()).collect();
     let x: Vec<Vec<f64>> = base
         .iter()
-        .flat_map(|&v| std::iter::repeat(vec![v]).take(4))
+        .flat_map(|&v| std::iter::repeat_n(vec![v], 4))
         .collect();
     let y: Vec<f64> = x
         .iter()

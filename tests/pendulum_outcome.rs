@@ -12,8 +12,12 @@ use vbo::objective::Objective;
 use vbo::scenario::Scenario;
 
 fn scenario(name: &str) -> Scenario {
-    Scenario::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios").join(name))
-        .expect("scenario loads")
+    Scenario::load(
+        &Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("scenarios")
+            .join(name),
+    )
+    .expect("scenario loads")
 }
 
 #[test]
@@ -93,19 +97,26 @@ fn vbo_picks_a_safer_policy_at_kappa_plus_two_than_at_minus_two() {
                     .map(|x| x.theta.clone())
                     .expect("selected")
             };
-            let (averse_std, averse_reach) = fresh(objective.as_ref(), &pick(2.0), 200, 1000 + seed);
+            let (averse_std, averse_reach) =
+                fresh(objective.as_ref(), &pick(2.0), 200, 1000 + seed);
             let (seeking_std, _) = fresh(objective.as_ref(), &pick(-2.0), 200, 2000 + seed);
             (averse_std, seeking_std, averse_reach)
         })
         .collect();
     eprintln!("(std at κ=+2, std at κ=−2, reach at κ=+2) per seed: {outcomes:.4?}");
     let safer = outcomes.iter().filter(|(a, s, _)| a < s).count();
-    assert!(safer >= 8, "κ = +2 was the lower-std pick in {safer}/10 seeds");
+    assert!(
+        safer >= 8,
+        "κ = +2 was the lower-std pick in {safer}/10 seeds"
+    );
     // The κ = +2 selection reaches upright in ≥ 95% of its episodes: in at
     // least 9 of the 10 seeds, and on average over all of them (seed 3
     // measured 92.5% when this was written; see the issue note).
     let reliable = outcomes.iter().filter(|(_, _, r)| *r >= 0.95).count();
-    assert!(reliable >= 9, "κ = +2 reached upright in ≥ 95% in {reliable}/10 seeds");
+    assert!(
+        reliable >= 9,
+        "κ = +2 reached upright in ≥ 95% in {reliable}/10 seeds"
+    );
     let mean_reach = outcomes.iter().map(|(_, _, r)| r).sum::<f64>() / outcomes.len() as f64;
     assert!(mean_reach >= 0.95, "mean reach {mean_reach}");
 }

@@ -101,7 +101,7 @@ fn a_killed_run_resumes_to_the_uninterrupted_result() {
     child.wait().expect("reaped");
     let before = read(&journal);
     let done = before.lines().count() - 1;
-    assert!(done >= 12 && done < 20, "{done} trials before the kill");
+    assert!((12..20).contains(&done), "{done} trials before the kill");
 
     run(&crashed, 3, true);
     let after = read(&journal);

@@ -338,7 +338,7 @@ fn incumbent(
         check_prediction(&p, None, z, dim)?;
         let std = p.variance().max(0.0).sqrt();
         let rank = p.latent_mean + kappa * std;
-        if best.as_ref().map_or(true, |(r, _)| rank < *r) {
+        if best.as_ref().is_none_or(|(r, _)| rank < *r) {
             best = Some((
                 rank,
                 Incumbent {
