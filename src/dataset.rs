@@ -29,7 +29,7 @@ pub const PREDICTION_COLUMNS: [&str; 7] = [
 /// Why a table could not be read or written.
 #[derive(Debug, thiserror::Error)]
 pub enum DatasetError {
-    #[error("{path}: {source}")]
+    #[error("cannot read {path} as CSV")]
     Csv { path: PathBuf, source: csv::Error },
     #[error("{path}: no column named {column:?} (the header has: {header})")]
     MissingColumn {
@@ -62,9 +62,9 @@ pub enum DatasetError {
     },
     #[error("{path}: {rows} data rows; fitting needs at least 2")]
     TooFew { path: PathBuf, rows: usize },
-    #[error("writing predictions: {0}")]
+    #[error("writing predictions")]
     Write(#[from] csv::Error),
-    #[error("writing predictions: {0}")]
+    #[error("writing predictions")]
     Io(#[from] std::io::Error),
 }
 

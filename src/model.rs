@@ -131,12 +131,12 @@ pub enum ModelError {
     Vhgp(#[from] VhgpError),
     #[error("GP: {0}")]
     Gp(#[from] GpError),
-    #[error("{path}: {source}")]
+    #[error("cannot read or write {path}")]
     Io {
         path: PathBuf,
         source: std::io::Error,
     },
-    #[error("{path}: not a valid model file: {source}")]
+    #[error("{path} is not a valid model file")]
     Json {
         path: PathBuf,
         source: serde_json::Error,
