@@ -116,6 +116,28 @@ impl Posterior {
     }
 }
 
+/// What a surrogate predicts at a point with the wrong number of
+/// coordinates (the trait has no error channel): NaN everywhere, which the
+/// optimizer wrapper reports as a non-finite value.
+pub(crate) fn nan_prediction() -> Prediction {
+    Prediction {
+        latent_mean: f64::NAN,
+        latent_var: f64::NAN,
+        noise_log_mean: f64::NAN,
+        noise_log_var: f64::NAN,
+    }
+}
+
+/// The gradient that goes with [`nan_prediction`].
+pub(crate) fn nan_gradient(len: usize) -> PredictionGradient {
+    PredictionGradient {
+        latent_mean: vec![f64::NAN; len],
+        latent_var: vec![f64::NAN; len],
+        noise_log_mean: vec![f64::NAN; len],
+        noise_log_var: vec![f64::NAN; len],
+    }
+}
+
 /// A fitted homoscedastic GP in model space.
 #[derive(Debug, Clone)]
 pub struct Gp {
@@ -154,6 +176,7 @@ pub fn log_marginal_likelihood(
     p: &[f64],
     jitter: f64,
 ) -> Option<Evidence> {
+    fit::validate(x, y).ok()?;
     let d = p.len().checked_sub(2)?;
     let kernel = SquaredExponential::from_log(p[0], &p[1..=d])?;
     let noise = p[d + 1].exp();
@@ -188,7 +211,11 @@ pub fn log_marginal_likelihood_escalating(
 }
 
 /// The log hyperpriors at `p` (eq. 18), adding their gradient to `grad`.
+/// NaN if `p` is shorter than 3 or `grad` is not as long as `p`.
 pub fn log_prior(p: &[f64], priors: &Priors, grad: &mut [f64]) -> f64 {
+    if p.len() < 3 || grad.len() != p.len() {
+        return f64::NAN;
+    }
     let d = p.len() - 2;
     priors.accumulate(|h: &HyperPriors| h.kf_variance, p, 0..1, grad)
         + priors.accumulate(|h| h.kf_lengthscale, p, 1..d + 1, grad)
@@ -335,6 +362,9 @@ impl Surrogate for Gp {
     }
 
     fn predict(&self, z: &[f64]) -> Prediction {
+        if z.len() != self.dim() {
+            return nan_prediction();
+        }
         let (latent_mean, latent_var) = self.posterior.predict(&self.x, z);
         Prediction {
             latent_mean,
@@ -345,6 +375,9 @@ impl Surrogate for Gp {
     }
 
     fn predict_with_gradient(&self, z: &[f64]) -> (Prediction, PredictionGradient) {
+        if z.len() != self.dim() {
+            return (nan_prediction(), nan_gradient(z.len()));
+        }
         let (latent_mean, latent_var, dm, dv) = self.posterior.predict_with_gradient(&self.x, z);
         let prediction = Prediction {
             latent_mean,

@@ -110,8 +110,8 @@ impl SquaredExponential {
         let k = self.cross(x, z);
         let mut dk = DMatrix::zeros(x.len(), self.dim());
         for (i, xi) in x.iter().enumerate() {
-            for (d, l) in self.lengthscales.iter().enumerate() {
-                dk[(i, d)] = -k[i] * (z[d] - xi[d]) / (l * l);
+            for (d, ((zd, xd), l)) in z.iter().zip(xi).zip(&self.lengthscales).enumerate() {
+                dk[(i, d)] = -k[i] * (zd - xd) / (l * l);
             }
         }
         (k, dk)
@@ -122,8 +122,15 @@ impl SquaredExponential {
     /// is the derivative of a scalar with respect to K: the chain rule from
     /// ∂F/∂K to the hyperparameters in O(N² D). Uses
     /// `∂k/∂log σ² = k` and `∂k/∂log ℓ_d = k (z_d − z'_d)² / ℓ_d²`.
+    /// NaN if the shapes disagree.
     pub fn log_gradient(&self, x: &[Vec<f64>], gram: &DMatrix<f64>, w: &DMatrix<f64>) -> Vec<f64> {
         let n = x.len();
+        if gram.shape() != (n, n)
+            || w.shape() != (n, n)
+            || x.iter().any(|xi| xi.len() != self.dim())
+        {
+            return vec![f64::NAN; 1 + self.dim()];
+        }
         let inv_l2: Vec<f64> = self.lengthscales.iter().map(|l| 1.0 / (l * l)).collect();
         let mut grad = vec![0.0; 1 + self.dim()];
         for i in 0..n {

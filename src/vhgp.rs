@@ -30,7 +30,7 @@ use nalgebra::{linalg::Cholesky, DMatrix, DVector, Dyn};
 use rand::Rng;
 
 use crate::fit::{self, jitters, DataError, Evidence, FitSettings, MAX_JITTER};
-use crate::gp::{Gp, GpError, Posterior};
+use crate::gp::{nan_gradient, nan_prediction, Gp, GpError, Posterior};
 use crate::kernel::{limits, SquaredExponential};
 use crate::linalg::spd_inverse;
 use crate::optim::OptimError;
@@ -326,6 +326,7 @@ impl Factors {
 /// jitter, and its gradient in p; `None` if `K_f + R` cannot be factorized
 /// or `p` does not fit the data's shape.
 pub fn bound(x: &[Vec<f64>], y: &[f64], p: &[f64], jitter: f64) -> Option<Evidence> {
+    fit::validate(x, y).ok()?;
     let yv = DVector::from_column_slice(y);
     let f = Factors::new(x, &yv, p, jitter)?;
     let value = f.value(&yv);
@@ -344,7 +345,11 @@ pub fn bound_escalating(x: &[Vec<f64>], y: &[f64], p: &[f64]) -> Option<Evidence
 
 /// The log hyperpriors (eq. 18) on every hyperparameter in `p` (not on Λ),
 /// adding their gradient to `grad`.
+/// NaN if `p` or `grad` does not have the layout's length.
 pub fn log_prior(layout: Layout, p: &[f64], priors: &Priors, grad: &mut [f64]) -> f64 {
+    if p.len() != layout.len() || grad.len() != p.len() {
+        return f64::NAN;
+    }
     let kfv = layout.kf_log_variance();
     let kgv = layout.kg_log_variance();
     let mu0 = layout.mu0();
@@ -561,6 +566,9 @@ impl Surrogate for Vhgp {
     }
 
     fn predict(&self, z: &[f64]) -> Prediction {
+        if z.len() != self.dim() {
+            return nan_prediction();
+        }
         let (latent_mean, latent_var) = self.posterior.predict(&self.x, z);
         let (noise_log_mean, noise_log_var, _) = self.noise_moments(&self.kg.cross(&self.x, z));
         Prediction {
@@ -572,6 +580,9 @@ impl Surrogate for Vhgp {
     }
 
     fn predict_with_gradient(&self, z: &[f64]) -> (Prediction, PredictionGradient) {
+        if z.len() != self.dim() {
+            return (nan_prediction(), nan_gradient(z.len()));
+        }
         let (latent_mean, latent_var, dm, dv) = self.posterior.predict_with_gradient(&self.x, z);
         let (kg_star, dkg) = self.kg.cross_with_gradient(&self.x, z);
         let (noise_log_mean, var, q_k) = self.noise_moments(&kg_star);
