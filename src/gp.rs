@@ -176,8 +176,10 @@ pub fn log_marginal_likelihood(
     p: &[f64],
     jitter: f64,
 ) -> Option<Evidence> {
-    fit::validate(x, y).ok()?;
-    let d = p.len().checked_sub(2)?;
+    let d = fit::validate(x, y).ok()?;
+    if p.len() != d + 2 {
+        return None;
+    }
     let kernel = SquaredExponential::from_log(p[0], &p[1..=d])?;
     let noise = p[d + 1].exp();
     let gram = kernel.gram(x);
