@@ -72,12 +72,21 @@ impl SquaredExponential {
 
     /// k(a, b) (eq. 1).
     pub fn eval(&self, a: &[f64], b: &[f64]) -> f64 {
+        self.eval_scaled(a, b, &self.inverse_lengthscales())
+    }
+
+    /// 1/ℓ_d, so the inner loops multiply instead of divide.
+    fn inverse_lengthscales(&self) -> Vec<f64> {
+        self.lengthscales.iter().map(|l| 1.0 / l).collect()
+    }
+
+    fn eval_scaled(&self, a: &[f64], b: &[f64], inv_l: &[f64]) -> f64 {
         let r2: f64 = a
             .iter()
             .zip(b)
-            .zip(&self.lengthscales)
-            .map(|((a, b), l)| {
-                let d = (a - b) / l;
+            .zip(inv_l)
+            .map(|((a, b), il)| {
+                let d = (a - b) * il;
                 d * d
             })
             .sum();
@@ -87,11 +96,12 @@ impl SquaredExponential {
     /// The Gram matrix `K_ij = k(x_i, x_j)` (no jitter).
     pub fn gram(&self, x: &[Vec<f64>]) -> DMatrix<f64> {
         let n = x.len();
+        let inv_l = self.inverse_lengthscales();
         let mut k = DMatrix::zeros(n, n);
         for i in 0..n {
             k[(i, i)] = self.variance;
             for j in 0..i {
-                let v = self.eval(&x[i], &x[j]);
+                let v = self.eval_scaled(&x[i], &x[j], &inv_l);
                 k[(i, j)] = v;
                 k[(j, i)] = v;
             }
@@ -101,7 +111,8 @@ impl SquaredExponential {
 
     /// The cross-covariance `k*_i = k(x_i, z)`.
     pub fn cross(&self, x: &[Vec<f64>], z: &[f64]) -> DVector<f64> {
-        DVector::from_iterator(x.len(), x.iter().map(|xi| self.eval(xi, z)))
+        let inv_l = self.inverse_lengthscales();
+        DVector::from_iterator(x.len(), x.iter().map(|xi| self.eval_scaled(xi, z, &inv_l)))
     }
 
     /// `k*` and its Jacobian in the input: row i holds
