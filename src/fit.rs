@@ -138,17 +138,15 @@ pub fn validate(x: &[Vec<f64>], y: &[f64]) -> Result<usize, DataError> {
 /// to `ftol_abs`. On eight Hartmann-3 data sets (N = 45, D = 3) this found
 /// the same optimum as running every start to 1e-5 (F̂ within 1e-3) with
 /// two to four times fewer evaluations.
-pub(crate) fn maximize<F, R>(
+pub(crate) fn maximize<F>(
     lower: Vec<f64>,
     upper: Vec<f64>,
     starts: &[Vec<f64>],
     settings: &FitSettings,
-    rng: &mut R,
-    mut objective: F,
+    objective: F,
 ) -> Result<Multistart, OptimError>
 where
-    F: FnMut(&[f64], &mut [f64]) -> Option<f64>,
-    R: Rng + ?Sized,
+    F: Fn(&[f64], &mut [f64]) -> Option<f64> + Sync,
 {
     let tolerances = |ftol_abs| Tolerances {
         ftol_rel: 0.0,
@@ -159,7 +157,7 @@ where
         constraint_tol: 1e-8,
     };
     let problem = Slsqp::new(lower, upper)?;
-    let mut negated = |p: &[f64], g: &mut [f64]| match objective(p, g) {
+    let negated = |p: &[f64], g: &mut [f64]| match objective(p, g) {
         Some(value) => {
             g.iter_mut().for_each(|gi| *gi = -*gi);
             -value
@@ -172,9 +170,10 @@ where
     let screen = problem
         .clone()
         .with_tolerances(tolerances(settings.screening_ftol_abs));
-    let mut run = optim::multistart(&screen, &mut negated, starts, 0, rng)?;
+    // The starts are independent: run them on every core.
+    let mut run = optim::multistart_parallel(&screen, negated, starts)?;
     let polish = problem.with_tolerances(tolerances(settings.ftol_abs));
-    if let Ok(polished) = polish.minimize(&mut negated, &run.best.x) {
+    if let Ok(polished) = polish.minimize(negated, &run.best.x) {
         if polished.value <= run.best.value {
             run.best = polished;
         }

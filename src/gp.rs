@@ -239,7 +239,7 @@ impl Gp {
             .map(|_| fit::uniform_in(&ranges, rng))
             .collect();
         let (lower, upper) = boxes(dim);
-        let run = fit::maximize(lower, upper, &starts, settings, rng, |p, g| {
+        let run = fit::maximize(lower, upper, &starts, settings, |p, g| {
             let e = log_marginal_likelihood_escalating(x, y, p)?;
             g.copy_from_slice(&e.gradient);
             Some(e.value + log_prior(p, &settings.priors, g))

@@ -404,11 +404,45 @@ where
     if starts.is_empty() {
         return Err(OptimError::InvalidProblem("no starting points".to_owned()));
     }
+    let results: Vec<_> = starts
+        .iter()
+        .map(|start| problem.minimize(&mut f, start))
+        .collect();
+    best_of(results)
+}
+
+/// [`multistart`] from the given starts only, run in parallel (rayon) for a
+/// closure that can be shared across threads. Each start's run is
+/// deterministic and the best is chosen in start order, so the answer is
+/// the same bit for bit whatever the number of threads.
+pub fn multistart_parallel<F>(
+    problem: &Slsqp,
+    f: F,
+    starts: &[Vec<f64>],
+) -> Result<Multistart, OptimError>
+where
+    F: Fn(&[f64], &mut [f64]) -> f64 + Sync,
+{
+    use rayon::prelude::*;
+    if starts.is_empty() {
+        return Err(OptimError::InvalidProblem("no starting points".to_owned()));
+    }
+    let results: Vec<_> = starts
+        .par_iter()
+        .map(|start| problem.minimize(&f, start))
+        .collect();
+    best_of(results)
+}
+
+/// The lowest result of a list of runs (ties go to the earlier start), with
+/// the count of failed ones.
+fn best_of(results: Vec<Result<Minimum, OptimError>>) -> Result<Multistart, OptimError> {
+    let starts = results.len();
     let mut best: Option<Minimum> = None;
     let mut failed = 0;
     let mut first: Option<OptimError> = None;
-    for start in &starts {
-        match problem.minimize(&mut f, start) {
+    for result in results {
+        match result {
             Ok(m) => {
                 if best.as_ref().is_none_or(|b| m.value < b.value) {
                     best = Some(m);
@@ -423,11 +457,11 @@ where
     match best {
         Some(best) => Ok(Multistart {
             best,
-            starts: starts.len(),
+            starts,
             failed,
         }),
         None => Err(OptimError::AllStartsFailed {
-            starts: starts.len(),
+            starts,
             first: Box::new(first.unwrap_or(OptimError::Failure("no start ran".to_owned()))),
         }),
     }

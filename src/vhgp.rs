@@ -398,7 +398,7 @@ impl Vhgp {
         let ranges = layout.start_ranges();
         starts.extend((0..settings.restarts).map(|_| fit::uniform_in(&ranges, rng)));
         let (lower, upper): (Vec<f64>, Vec<f64>) = boxes.into_iter().unzip();
-        let run = fit::maximize(lower, upper, &starts, settings, rng, |p, g| {
+        let run = fit::maximize(lower, upper, &starts, settings, |p, g| {
             let e = bound_escalating(x, y, p)?;
             g.copy_from_slice(&e.gradient);
             Some(e.value + log_prior(layout, p, &settings.priors, g))

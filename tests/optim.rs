@@ -221,3 +221,22 @@ fn bad_problems_are_refused() {
     assert!(p.clone().with_linear(vec![1.0], 0.0).is_err());
     assert!(p.minimize(|_, _| 0.0, &[f64::NAN, 0.0]).is_err());
 }
+
+#[test]
+fn parallel_multistart_equals_the_sequential_one_whatever_the_threads() {
+    let problem = Slsqp::new(vec![-10.0], vec![10.0]).expect("valid box");
+    let starts: Vec<Vec<f64>> = (0..25).map(|i| vec![-9.5 + 0.77 * i as f64]).collect();
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let sequential = multistart(&problem, many_minima, &starts, 0, &mut rng).expect("runs");
+    for threads in [1, 2, 4] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("pool");
+        let parallel = pool
+            .install(|| vbo::optim::multistart_parallel(&problem, many_minima, &starts))
+            .expect("runs");
+        assert_eq!(parallel, sequential, "{threads} threads");
+    }
+    assert!(sequential.best.x[0].abs() < 1e-5);
+}
