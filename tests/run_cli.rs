@@ -225,3 +225,85 @@ fn bad_scenarios_fail_cleanly_from_the_command_line() {
     );
     assert!(!err.contains("panicked"), "{err}");
 }
+
+#[test]
+fn select_picks_the_quiet_basin_when_averse_and_the_noisy_one_when_seeking() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    run(dir.path(), 3, false);
+    let output = vbo()
+        .arg("select")
+        .arg("--model")
+        .arg(dir.path().join("model.json"))
+        .args(["--kappa", "1.5", "--kappa", "-1.5", "--kappa", "0"])
+        .output()
+        .expect("vbo select");
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let text = String::from_utf8_lossy(&output.stdout);
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("kappa,x,mean,std"));
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().expect("number")).collect())
+        .collect();
+    assert_eq!(rows.len(), 3);
+    let boundary = vbo::objective::TwoMinima::BASIN_BOUNDARY;
+    assert_eq!(rows[0][0], 1.5);
+    assert!(rows[0][1] < boundary, "κ = 1.5 chose {}", rows[0][1]);
+    assert_eq!(rows[1][0], -1.5);
+    assert!(rows[1][1] > boundary, "κ = −1.5 chose {}", rows[1][1]);
+    assert!(
+        rows[1][3] > 2.0 * rows[0][3],
+        "the risk-seeking pick is the noisier one"
+    );
+    // The same model and seed select the same policies.
+    let again = vbo()
+        .arg("select")
+        .arg("--model")
+        .arg(dir.path().join("model.json"))
+        .args(["--kappa", "1.5", "--kappa", "-1.5", "--kappa", "0"])
+        .output()
+        .expect("vbo select");
+    assert_eq!(again.stdout, output.stdout);
+}
+
+#[test]
+fn selections_respect_the_ordering_constraint() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let toml = dir.path().join("ordered.toml");
+    let text = std::fs::read_to_string(scenario("branin-vbo.toml"))
+        .expect("read")
+        .replace(
+            "[surrogate]",
+            "[[constraints]]\na = { x1 = 1.0, x2 = -1.0 }\nb = 0.0\n\n[surrogate]",
+        );
+    std::fs::write(&toml, text).expect("write");
+    let out = dir.path().join("run");
+    let status = vbo()
+        .arg("run")
+        .arg(&toml)
+        .args(["--seed", "2", "--out"])
+        .arg(&out)
+        .output()
+        .expect("vbo run");
+    assert!(
+        status.status.success(),
+        "{}",
+        String::from_utf8_lossy(&status.stderr)
+    );
+    let check = |path: &Path, skip: usize| {
+        for line in read(path).lines().skip(1) {
+            let f: Vec<f64> = line
+                .split(',')
+                .skip(skip)
+                .take(2)
+                .map(|v| v.parse().expect("number"))
+                .collect();
+            assert!(f[0] <= f[1] + 1e-9, "{line} violates x1 <= x2");
+        }
+    };
+    check(&out.join("evaluations.csv"), 2);
+    check(&out.join("selections.csv"), 1);
+}
