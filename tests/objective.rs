@@ -105,3 +105,35 @@ fn same_stream_same_cost_and_bad_policies_are_errors() {
     assert!(Hartmann3.evaluate(&[0.5, 0.5], &mut a).is_err());
     assert!(ObjectiveSpec::TwoMinima {}.build().is_ok());
 }
+
+/// An objective whose trials return NaN: the runner must refuse the cost.
+struct Broken;
+
+impl Objective for Broken {
+    fn name(&self) -> &'static str {
+        "broken"
+    }
+    fn domain(&self) -> Vec<(f64, f64)> {
+        vec![(0.0, 1.0)]
+    }
+    fn evaluate(
+        &self,
+        _: &[f64],
+        _: &mut ChaCha8Rng,
+    ) -> Result<vbo::objective::Trial, vbo::objective::ObjectiveError> {
+        Ok(vbo::objective::Trial {
+            cost: f64::NAN,
+            extras: Vec::new(),
+        })
+    }
+}
+
+#[test]
+fn a_non_finite_cost_from_an_objective_is_refused() {
+    let err = vbo::experiment::run_trial(&Broken, 1, 4, &[0.5]).expect_err("NaN refused");
+    let msg = err.to_string();
+    assert!(
+        msg.contains("trial 5") && msg.contains("non-finite cost"),
+        "{msg}"
+    );
+}
