@@ -160,26 +160,50 @@ fn check_domain(objective: &dyn Objective, theta: &[f64]) -> Result<(), Objectiv
     Ok(())
 }
 
-/// A Gaussian draw around a known truth.
-fn noisy(
-    objective: &dyn Objective,
-    theta: &[f64],
-    truth: Truth,
-    rng: &mut ChaCha8Rng,
-) -> Result<Trial, ObjectiveError> {
-    let z: f64 = StandardNormal.sample(rng);
-    let cost = truth.mean + truth.std * z;
-    if !cost.is_finite() {
-        return Err(ObjectiveError::NonFiniteCost {
-            objective: objective.name(),
-            theta: theta.to_vec(),
-            cost,
-        });
+/// A synthetic objective: a known mean and noise std, and trials that are
+/// Gaussian draws around the mean. One implementation of [`Objective`]
+/// serves them all.
+pub trait NoisyFunction: Send + Sync {
+    fn name(&self) -> &'static str;
+    fn domain(&self) -> Vec<(f64, f64)>;
+    /// The true cost mean at a policy inside the domain.
+    fn mean(&self, theta: &[f64]) -> f64;
+    /// The true cost std at a policy inside the domain.
+    fn std(&self, theta: &[f64]) -> f64;
+}
+
+impl<F: NoisyFunction> Objective for F {
+    fn name(&self) -> &'static str {
+        NoisyFunction::name(self)
     }
-    Ok(Trial {
-        cost,
-        extras: Vec::new(),
-    })
+
+    fn domain(&self) -> Vec<(f64, f64)> {
+        NoisyFunction::domain(self)
+    }
+
+    fn evaluate(&self, theta: &[f64], rng: &mut ChaCha8Rng) -> Result<Trial, ObjectiveError> {
+        check_domain(self, theta)?;
+        let z: f64 = StandardNormal.sample(rng);
+        let cost = self.mean(theta) + self.std(theta) * z;
+        if !cost.is_finite() {
+            return Err(ObjectiveError::NonFiniteCost {
+                objective: Objective::name(self),
+                theta: theta.to_vec(),
+                cost,
+            });
+        }
+        Ok(Trial {
+            cost,
+            extras: Vec::new(),
+        })
+    }
+
+    fn truth(&self, theta: &[f64]) -> Option<Truth> {
+        (theta.len() == NoisyFunction::domain(self).len()).then(|| Truth {
+            mean: self.mean(theta),
+            std: self.std(theta),
+        })
+    }
 }
 
 fn sigmoid(x: f64) -> f64 {
@@ -205,40 +229,13 @@ impl TwoMinima {
     pub const HIGH_NOISE_MINIMUM: f64 = 0.75;
     pub const BASIN_BOUNDARY: f64 = 0.55;
 
-    fn mean(x: f64) -> f64 {
+    fn mean_at(x: f64) -> f64 {
         let bump = |c: f64, w: f64| (-(x - c).powi(2) / (2.0 * w * w)).exp();
         1.5 - bump(Self::LOW_NOISE_MINIMUM, 0.15).max(bump(Self::HIGH_NOISE_MINIMUM, 0.1))
     }
 
-    fn std(x: f64) -> f64 {
+    fn std_at(x: f64) -> f64 {
         0.05 + 0.5 * sigmoid((x - 0.55) / 0.04)
-    }
-}
-
-impl Objective for TwoMinima {
-    fn name(&self) -> &'static str {
-        "two_minima"
-    }
-
-    fn domain(&self) -> Vec<(f64, f64)> {
-        vec![(0.0, 1.0)]
-    }
-
-    fn evaluate(&self, theta: &[f64], rng: &mut ChaCha8Rng) -> Result<Trial, ObjectiveError> {
-        check_domain(self, theta)?;
-        let truth = Truth {
-            mean: Self::mean(theta[0]),
-            std: Self::std(theta[0]),
-        };
-        noisy(self, theta, truth, rng)
-    }
-
-    fn truth(&self, theta: &[f64]) -> Option<Truth> {
-        let x = *theta.first()?;
-        Some(Truth {
-            mean: Self::mean(x),
-            std: Self::std(x),
-        })
     }
 }
 
@@ -281,32 +278,6 @@ impl Hartmann3 {
     }
 }
 
-impl Objective for Hartmann3 {
-    fn name(&self) -> &'static str {
-        "hartmann3"
-    }
-
-    fn domain(&self) -> Vec<(f64, f64)> {
-        vec![(0.0, 1.0); 3]
-    }
-
-    fn evaluate(&self, theta: &[f64], rng: &mut ChaCha8Rng) -> Result<Trial, ObjectiveError> {
-        check_domain(self, theta)?;
-        let truth = Truth {
-            mean: Self::mean(theta),
-            std: Self::std(theta),
-        };
-        noisy(self, theta, truth, rng)
-    }
-
-    fn truth(&self, theta: &[f64]) -> Option<Truth> {
-        (theta.len() == 3).then(|| Truth {
-            mean: Self::mean(theta),
-            std: Self::std(theta),
-        })
-    }
-}
-
 /// Branin on [−5, 10] × [0, 15] (three global minima of 0.397887 at
 /// (−π, 12.275), (π, 2.275), (9.42478, 2.475)) with noise std
 /// `0.1 + 2·((x₁ + 5)/15)²`, which grows from left to right, so the three
@@ -335,29 +306,48 @@ impl Branin {
     }
 }
 
-impl Objective for Branin {
+impl NoisyFunction for TwoMinima {
+    fn name(&self) -> &'static str {
+        "two_minima"
+    }
+    fn domain(&self) -> Vec<(f64, f64)> {
+        vec![(0.0, 1.0)]
+    }
+    fn mean(&self, theta: &[f64]) -> f64 {
+        Self::mean_at(theta[0])
+    }
+    fn std(&self, theta: &[f64]) -> f64 {
+        Self::std_at(theta[0])
+    }
+}
+
+impl NoisyFunction for Hartmann3 {
+    fn name(&self) -> &'static str {
+        "hartmann3"
+    }
+    fn domain(&self) -> Vec<(f64, f64)> {
+        vec![(0.0, 1.0); 3]
+    }
+    fn mean(&self, theta: &[f64]) -> f64 {
+        Self::mean(theta)
+    }
+    fn std(&self, theta: &[f64]) -> f64 {
+        Self::std(theta)
+    }
+}
+
+impl NoisyFunction for Branin {
     fn name(&self) -> &'static str {
         "branin"
     }
-
     fn domain(&self) -> Vec<(f64, f64)> {
         vec![(-5.0, 10.0), (0.0, 15.0)]
     }
-
-    fn evaluate(&self, theta: &[f64], rng: &mut ChaCha8Rng) -> Result<Trial, ObjectiveError> {
-        check_domain(self, theta)?;
-        let truth = Truth {
-            mean: Self::mean(theta),
-            std: Self::std(theta),
-        };
-        noisy(self, theta, truth, rng)
+    fn mean(&self, theta: &[f64]) -> f64 {
+        Self::mean(theta)
     }
-
-    fn truth(&self, theta: &[f64]) -> Option<Truth> {
-        (theta.len() == 2).then(|| Truth {
-            mean: Self::mean(theta),
-            std: Self::std(theta),
-        })
+    fn std(&self, theta: &[f64]) -> f64 {
+        Self::std(theta)
     }
 }
 
