@@ -7,34 +7,11 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 use vbo::fit::{FitSettings, BASE_JITTER};
+use vbo::objective::Hartmann3;
 use vbo::vhgp::{self, Layout, Vhgp};
 
-/// Hartmann-3 (to be minimized, range about [−3.86, 0]) on [0, 1]³.
-fn hartmann3(x: &[f64]) -> f64 {
-    const A: [[f64; 3]; 4] = [
-        [3.0, 10.0, 30.0],
-        [0.1, 10.0, 35.0],
-        [3.0, 10.0, 30.0],
-        [0.1, 10.0, 35.0],
-    ];
-    const P: [[f64; 3]; 4] = [
-        [0.3689, 0.1170, 0.2673],
-        [0.4699, 0.4387, 0.7470],
-        [0.1091, 0.8732, 0.5547],
-        [0.0381, 0.5743, 0.8828],
-    ];
-    const C: [f64; 4] = [1.0, 1.2, 3.0, 3.2];
-    -(0..4)
-        .map(|i| {
-            C[i] * (-(0..3)
-                .map(|j| A[i][j] * (x[j] - P[i][j]).powi(2))
-                .sum::<f64>())
-            .exp()
-        })
-        .sum::<f64>()
-}
-
-/// N noisy Hartmann-3 trials with noise std 0.05 + 0.5 x₁, standardized.
+/// N noisy Hartmann-3 trials (the objective's input-dependent noise),
+/// standardized.
 fn data(n: usize, seed: u64) -> (Vec<Vec<f64>>, Vec<f64>) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let x: Vec<Vec<f64>> = (0..n)
@@ -42,7 +19,7 @@ fn data(n: usize, seed: u64) -> (Vec<Vec<f64>>, Vec<f64>) {
         .collect();
     let y: Vec<f64> = x
         .iter()
-        .map(|t| hartmann3(t) + (0.05 + 0.5 * t[0]) * rng.sample::<f64, _>(StandardNormal))
+        .map(|t| Hartmann3::mean(t) + Hartmann3::std(t) * rng.sample::<f64, _>(StandardNormal))
         .collect();
     let mean = y.iter().sum::<f64>() / n as f64;
     let std = (y.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt();
