@@ -69,6 +69,8 @@ pub enum Event {
     },
     /// Fitting the final model and selecting the κ policies.
     Finishing,
+    /// Running the scenario's fresh trials of each selection.
+    Confirming,
 }
 
 /// What a finished run produced.
@@ -80,6 +82,8 @@ pub struct Summary {
     pub evaluations: PathBuf,
     pub model: PathBuf,
     pub selections_csv: PathBuf,
+    /// The fresh trials of each selection, when the scenario asks for them.
+    pub selection_trials: Option<PathBuf>,
 }
 
 /// Runs (or resumes) the scenario's whole schedule.
@@ -154,6 +158,12 @@ pub fn run(
     write_selections(&mut text, &scenario.parameter_names(), &selections)
         .map_err(io(&selections_csv))?;
     write_atomically(&selections_csv, &text)?;
+    let selection_trials = options.out.join("selection_trials.csv");
+    if scenario.selection_trials > 0 {
+        progress(&Event::Confirming);
+        let text = confirm_selections(scenario, objective.as_ref(), options.seed, &selections)?;
+        write_atomically(&selection_trials, text.as_bytes())?;
+    }
     Ok(Summary {
         trials: optimizer.trials(),
         best_cost: best,
@@ -161,6 +171,7 @@ pub fn run(
         evaluations,
         model: model_path,
         selections_csv,
+        selection_trials: (scenario.selection_trials > 0).then_some(selection_trials),
     })
 }
 
@@ -190,6 +201,36 @@ pub fn run_trial(
         });
     }
     Ok(trial)
+}
+
+/// `selection_trials.csv`: each κ selection run `scenario.selection_trials`
+/// times with fresh random streams (after the run's own), one row per trial:
+/// `kappa`, `trial`, the parameters, `cost`, the objective's extra columns.
+fn confirm_selections(
+    scenario: &Scenario,
+    objective: &dyn Objective,
+    seed: u64,
+    selections: &[RiskSelection],
+) -> Result<String, ExperimentError> {
+    let mut header = vec!["kappa".to_owned(), "trial".to_owned()];
+    header.extend(scenario.parameter_names());
+    header.push("cost".to_owned());
+    header.extend(objective.extra_columns());
+    let mut text = format!("{}\n", header.join(","));
+    let repeat = scenario.selection_trials;
+    for (k, s) in selections.iter().enumerate() {
+        for r in 0..repeat {
+            let index = scenario.trials() + k * repeat + r;
+            let trial = run_trial(objective, seed, index, &s.theta)?;
+            let mut row = vec![s.kappa.to_string(), (r + 1).to_string()];
+            row.extend(s.theta.iter().map(|v| v.to_string()));
+            row.push(trial.cost.to_string());
+            row.extend(trial.extras);
+            text.push_str(&row.join(","));
+            text.push('\n');
+        }
+    }
+    Ok(text)
 }
 
 /// Feeds a journal's rows back into the optimizer, checking that they belong

@@ -307,6 +307,8 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
         (Event::Warning(w), None) => eprintln!("warning: {w}"),
         (Event::Finishing, Some(bar)) => bar.set_message("fitting the final model"),
         (Event::Finishing, None) => eprintln!("fitting the final model and selecting policies"),
+        (Event::Confirming, Some(bar)) => bar.set_message("running the selections' trials"),
+        (Event::Confirming, None) => eprintln!("running fresh trials of each selection"),
     };
     let summary = experiment::run(&scenario, &options, &mut report)?;
     if let Some(bar) = &bar {
@@ -329,6 +331,9 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
     println!("evaluations: {}", summary.evaluations.display());
     println!("model:       {}", summary.model.display());
     println!("selections:  {}", summary.selections_csv.display());
+    if let Some(path) = &summary.selection_trials {
+        println!("their trials: {}", path.display());
+    }
     Ok(())
 }
 

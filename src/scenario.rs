@@ -39,6 +39,7 @@
 //!
 //! [report]
 //! kappas = [1.5, -1.5]
+//! trials = 10                # fresh trials of each selection (optional)
 //! ```
 
 use std::collections::BTreeMap;
@@ -154,6 +155,9 @@ pub struct Scenario {
     pub phases: Vec<Phase>,
     pub acquisition: AcquisitionSettings,
     pub kappas: Vec<f64>,
+    /// How many fresh trials each κ selection gets at the end of a run (to
+    /// confirm its predicted riskiness, as in Fig. 6); 0 for none.
+    pub selection_trials: usize,
 }
 
 impl Scenario {
@@ -333,12 +337,19 @@ fn default_nodes() -> Spanned<i64> {
 struct RawReport {
     #[serde(default = "no_kappas")]
     kappas: Spanned<Vec<f64>>,
+    #[serde(default = "no_trials")]
+    trials: Spanned<i64>,
+}
+
+fn no_trials() -> Spanned<i64> {
+    Spanned::new(0..0, 0)
 }
 
 impl Default for RawReport {
     fn default() -> Self {
         Self {
             kappas: no_kappas(),
+            trials: no_trials(),
         }
     }
 }
@@ -444,6 +455,7 @@ impl Validator<'_> {
             phases,
             acquisition,
             kappas,
+            selection_trials: self.count("report.trials", &raw.report.trials, 0)?,
         })
     }
 

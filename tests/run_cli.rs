@@ -307,3 +307,46 @@ fn selections_respect_the_ordering_constraint() {
     check(&out.join("evaluations.csv"), 2);
     check(&out.join("selections.csv"), 1);
 }
+
+#[test]
+fn each_selection_gets_its_fresh_trials_when_asked() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let toml = dir.path().join("confirm.toml");
+    let text = read(&scenario("fig1-synthetic-vbo.toml"))
+        .replace("kappas = [1.5, -1.5]", "kappas = [1.5, -1.5]\ntrials = 3");
+    std::fs::write(&toml, text).expect("write");
+    let out = dir.path().join("run");
+    let status = vbo()
+        .arg("run")
+        .arg(&toml)
+        .args(["--seed", "4", "--out"])
+        .arg(&out)
+        .output()
+        .expect("vbo run");
+    assert!(
+        status.status.success(),
+        "{}",
+        String::from_utf8_lossy(&status.stderr)
+    );
+    let csv = read(&out.join("selection_trials.csv"));
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines[0], "kappa,trial,x,cost");
+    assert_eq!(lines.len(), 1 + 2 * 3);
+    let selections = read(&out.join("selections.csv"));
+    let averse_x = selections
+        .lines()
+        .nth(1)
+        .and_then(|l| l.split(',').nth(1))
+        .expect("x");
+    assert!(
+        lines[1].starts_with(&format!("1.5,1,{averse_x},")),
+        "{} vs {averse_x}",
+        lines[1]
+    );
+    // Three different noisy costs for one policy.
+    let costs: Vec<&str> = lines[1..4]
+        .iter()
+        .map(|l| l.rsplit(',').next().expect("cost"))
+        .collect();
+    assert!(costs[0] != costs[1] && costs[1] != costs[2], "{costs:?}");
+}

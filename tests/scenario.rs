@@ -242,3 +242,19 @@ fn a_missing_file_is_an_error() {
     let err = Scenario::load(std::path::Path::new("/nonexistent/s.toml")).expect_err("missing");
     assert!(err.to_string().contains("/nonexistent/s.toml"));
 }
+
+#[test]
+fn report_trials_must_not_be_negative() {
+    bad(
+        "kappas = [1.5, -1.5]",
+        "kappas = [1.5, -1.5]\ntrials = -2",
+        "report.trials",
+        Some(35),
+    );
+    let s = Scenario::parse(
+        &GOOD.replace("kappas = [1.5, -1.5]", "kappas = [1.5]\ntrials = 4"),
+        "t",
+    )
+    .expect("valid");
+    assert_eq!(s.selection_trials, 4);
+}
