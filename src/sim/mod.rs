@@ -19,4 +19,7 @@
 //! `dCloseODE` is deliberately never called, since a world may still be live
 //! on another thread when `main` returns, and the OS reclaims the global data.
 
+pub mod collision;
 pub mod ode;
+pub mod rigid;
+pub mod ubot;

@@ -297,3 +297,19 @@ unsafe fn vec3(p: *const f64) -> [f64; 3] {
     // SAFETY: guaranteed by the caller.
     unsafe { [*p, *p.add(1), *p.add(2)] }
 }
+
+/// Raw handles for the sibling wrapper modules ([`super::rigid`],
+/// [`super::collision`]), which extend `World` without touching its fields.
+impl World {
+    pub(super) fn raw_world(&self) -> sys::dWorldID {
+        self.raw
+    }
+
+    pub(super) fn raw_body(&self, body: Body) -> sys::dBodyID {
+        self.body_raw(body)
+    }
+
+    pub(super) fn raw_hinge(&self, hinge: Hinge) -> sys::dJointID {
+        self.hinge_raw(hinge)
+    }
+}

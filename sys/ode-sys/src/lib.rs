@@ -94,3 +94,141 @@ extern "C" {
     pub fn dJointAddHingeTorque(joint: dJointID, torque: dReal);
     pub fn dJointSetHingeParam(joint: dJointID, parameter: c_int, value: dReal);
 }
+
+// ---------------------------------------------------------------------------
+// uBot-5 additions (issue #7): geoms, contacts, joint groups, body
+// orientation and forces. Layouts copied from /usr/include/ode/contact.h,
+// collision.h, objects.h and common.h of ODE 0.16 with dReal = double.
+// ---------------------------------------------------------------------------
+
+opaque!(
+    dxSpace => dSpaceID,
+    dxGeom => dGeomID,
+);
+
+/// More joint parameters (`D_ALL_PARAM_NAMES(0)`): the motor's constraint
+/// force mixing, and the stops' error reduction and constraint force mixing.
+pub const dParamCFM: c_int = 8;
+pub const dParamStopERP: c_int = 9;
+pub const dParamStopCFM: c_int = 10;
+
+/// `dContact*` surface mode flags (`ode/contact.h`).
+pub const dContactSoftERP: c_int = 0x008;
+pub const dContactSoftCFM: c_int = 0x010;
+pub const dContactSlip1: c_int = 0x100;
+pub const dContactSlip2: c_int = 0x200;
+pub const dContactApprox1: c_int = 0x7000;
+
+/// `dSurfaceParameters` (`ode/contact.h`): an `int` mode (padded to 8
+/// bytes) followed by 14 reals, 120 bytes (checked against `sizeof` in C).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default)]
+pub struct dSurfaceParameters {
+    pub mode: c_int,
+    pub mu: dReal,
+    pub mu2: dReal,
+    pub rho: dReal,
+    pub rho2: dReal,
+    pub rhoN: dReal,
+    pub bounce: dReal,
+    pub bounce_vel: dReal,
+    pub soft_erp: dReal,
+    pub soft_cfm: dReal,
+    pub motion1: dReal,
+    pub motion2: dReal,
+    pub motionN: dReal,
+    pub slip1: dReal,
+    pub slip2: dReal,
+}
+
+/// `dContactGeom` (`ode/contact.h`): position and normal (padded
+/// `dVector3`), depth, the two geoms and their sides, 96 bytes.
+#[repr(C)]
+#[derive(Clone, Copy, Debug)]
+pub struct dContactGeom {
+    pub pos: [dReal; 4],
+    pub normal: [dReal; 4],
+    pub depth: dReal,
+    pub g1: dGeomID,
+    pub g2: dGeomID,
+    pub side1: c_int,
+    pub side2: c_int,
+}
+
+impl Default for dContactGeom {
+    fn default() -> Self {
+        Self {
+            pos: [0.0; 4],
+            normal: [0.0; 4],
+            depth: 0.0,
+            g1: std::ptr::null_mut(),
+            g2: std::ptr::null_mut(),
+            side1: 0,
+            side2: 0,
+        }
+    }
+}
+
+/// `dContact` (`ode/contact.h`): surface, geometry and the first friction
+/// direction, 248 bytes.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default)]
+pub struct dContact {
+    pub surface: dSurfaceParameters,
+    pub geom: dContactGeom,
+    pub fdir1: [dReal; 4],
+}
+
+extern "C" {
+    pub fn dWorldSetERP(world: dWorldID, erp: dReal);
+    pub fn dWorldSetCFM(world: dWorldID, cfm: dReal);
+
+    pub fn dBodyGetQuaternion(body: dBodyID) -> *const dReal;
+    pub fn dBodySetQuaternion(body: dBodyID, q: *const dReal);
+    pub fn dBodyGetRotation(body: dBodyID) -> *const dReal;
+    pub fn dBodyAddForce(body: dBodyID, fx: dReal, fy: dReal, fz: dReal);
+    pub fn dBodyAddTorque(body: dBodyID, fx: dReal, fy: dReal, fz: dReal);
+
+    pub fn dJointGetHingeParam(joint: dJointID, parameter: c_int) -> dReal;
+
+    pub fn dJointGroupCreate(max_size: c_int) -> dJointGroupID;
+    pub fn dJointGroupDestroy(group: dJointGroupID);
+    pub fn dJointGroupEmpty(group: dJointGroupID);
+    pub fn dJointCreateContact(
+        world: dWorldID,
+        group: dJointGroupID,
+        contact: *const dContact,
+    ) -> dJointID;
+
+    pub fn dCreatePlane(space: dSpaceID, a: dReal, b: dReal, c: dReal, d: dReal) -> dGeomID;
+    pub fn dCreateSphere(space: dSpaceID, radius: dReal) -> dGeomID;
+    pub fn dCreateBox(space: dSpaceID, lx: dReal, ly: dReal, lz: dReal) -> dGeomID;
+    pub fn dCreateCapsule(space: dSpaceID, radius: dReal, length: dReal) -> dGeomID;
+    pub fn dGeomDestroy(geom: dGeomID);
+    pub fn dGeomSetBody(geom: dGeomID, body: dBodyID);
+    pub fn dGeomGetBody(geom: dGeomID) -> dBodyID;
+    pub fn dGeomSetPosition(geom: dGeomID, x: dReal, y: dReal, z: dReal);
+    pub fn dGeomSetOffsetPosition(geom: dGeomID, x: dReal, y: dReal, z: dReal);
+    pub fn dGeomSetOffsetQuaternion(geom: dGeomID, q: *const dReal);
+    pub fn dCollide(
+        o1: dGeomID,
+        o2: dGeomID,
+        flags: c_int,
+        contact: *mut dContactGeom,
+        skip: c_int,
+    ) -> c_int;
+}
+
+#[cfg(test)]
+mod layout {
+    use super::*;
+
+    #[test]
+    fn contact_structs_match_ode_h() {
+        assert_eq!(std::mem::size_of::<dSurfaceParameters>(), 120);
+        assert_eq!(std::mem::size_of::<dContactGeom>(), 96);
+        assert_eq!(std::mem::size_of::<dContact>(), 248);
+        assert_eq!(std::mem::offset_of!(dContact, geom), 120);
+        assert_eq!(std::mem::offset_of!(dContactGeom, g1), 72);
+    }
+}
