@@ -109,6 +109,11 @@ static NEXT_WORLD: AtomicU64 = AtomicU64::new(1);
 #[derive(Debug)]
 pub struct World {
     raw: sys::dWorldID,
+    /// The world's own self-threaded step implementation: without one,
+    /// every world steps through ODE's single built-in instance, and two
+    /// threads stepping at once abort inside it
+    /// (`ReleaseAJob: current_job->m_prev_job_next_ptr == NULL`).
+    threading: sys::dThreadingImplementationID,
     serial: u64,
     bodies: Vec<sys::dBodyID>,
     hinges: Vec<sys::dJointID>,
@@ -134,8 +139,22 @@ impl World {
         }
         // SAFETY: raw is a live world.
         unsafe { sys::dWorldSetGravity(raw, 0.0, 0.0, -g) };
+        // SAFETY: ODE is initialized.
+        let threading = unsafe { sys::dThreadingAllocateSelfThreadedImplementation() };
+        if threading.is_null() {
+            // SAFETY: raw is a live, empty world, destroyed once.
+            unsafe { sys::dWorldDestroy(raw) };
+            return Err(SimError::Create("threading implementation"));
+        }
+        // SAFETY: raw and threading are live; the implementation outlives
+        // the world (it is freed after the world in `Drop`).
+        unsafe {
+            let functions = sys::dThreadingImplementationGetFunctions(threading);
+            sys::dWorldSetStepThreadingImplementation(raw, functions, threading);
+        }
         Ok(Self {
             raw,
+            threading,
             serial: NEXT_WORLD.fetch_add(1, Ordering::Relaxed),
             bodies: Vec::new(),
             hinges: Vec::new(),
@@ -285,6 +304,7 @@ impl Drop for World {
                 sys::dBodyDestroy(b);
             }
             sys::dWorldDestroy(self.raw);
+            sys::dThreadingFreeImplementation(self.threading);
         }
     }
 }

@@ -275,8 +275,11 @@ impl UbotSettings {
         Ok(())
     }
 
-    /// The impact rig for this robot.
-    fn rig(&self, dims: &Dimensions) -> Rig {
+    /// The impact rig for the uBot-5 (3.3 kg ball of 8 cm radius on a
+    /// 1 m rod, centre 47 cm above the floor at the bottom of the swing,
+    /// 5 mm short of the torso front).
+    pub fn impact_rig(&self) -> Rig {
+        let dims = Dimensions::UBOT5;
         Rig {
             mass: 3.3,
             ball_radius: 0.08,
@@ -530,7 +533,7 @@ impl<'a> Episode<'a> {
             ArmPolicy::from_theta(theta)?;
         }
         let dims = Dimensions::UBOT5;
-        let rig = s.rig(&dims);
+        let rig = s.impact_rig();
         let momentum = if s.impact {
             Some(rig.draw_momentum(s.impact_momentum_mean, s.impact_momentum_std, rng)?)
         } else {

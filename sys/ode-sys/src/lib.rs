@@ -104,6 +104,8 @@ extern "C" {
 opaque!(
     dxSpace => dSpaceID,
     dxGeom => dGeomID,
+    dxThreadingImplementation => dThreadingImplementationID,
+    dxThreadingFunctionsInfo => dThreadingFunctionsInfoPtr,
 );
 
 /// More joint parameters (`D_ALL_PARAM_NAMES(0)`): the motor's constraint
@@ -180,6 +182,17 @@ pub struct dContact {
 }
 
 extern "C" {
+    pub fn dThreadingAllocateSelfThreadedImplementation() -> dThreadingImplementationID;
+    pub fn dThreadingImplementationGetFunctions(
+        imp: dThreadingImplementationID,
+    ) -> *const dxThreadingFunctionsInfo;
+    pub fn dThreadingFreeImplementation(imp: dThreadingImplementationID);
+    pub fn dWorldSetStepThreadingImplementation(
+        world: dWorldID,
+        functions_info: *const dxThreadingFunctionsInfo,
+        threading_impl: dThreadingImplementationID,
+    );
+
     pub fn dWorldSetERP(world: dWorldID, erp: dReal);
     pub fn dWorldSetCFM(world: dWorldID, cfm: dReal);
 

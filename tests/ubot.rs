@@ -1,0 +1,250 @@
+//! The uBot-5 balance-recovery simulation (issue #7, paper §IV.C): each
+//! test pins a property the paper reports or physics demands, and fails
+//! if the model is wrong.
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use vbo::sim::ubot::impact::swing_momentum;
+use vbo::sim::ubot::model::Dimensions;
+use vbo::sim::ubot::{
+    run_episode, run_policy, run_traced, ArmPolicy, UbotEpisode, UbotError, UbotSettings,
+};
+
+/// A policy that recovers in at least 19 of 20 episodes, found by a coarse
+/// scan of θ_pitch ∈ {2, 2.5, 2.7, 3, 4, 6, 8} × θ_lateral ∈ {8, 15} at
+/// the default settings (seeds 0..20): 1/20 failures, the one episode with
+/// the largest impact momentum (10.7 Ns).
+const RECOVERS: [f64; 3] = [2.7, 2.7, 15.0];
+
+/// A policy in the high-variance region (the same scan): 11/20 failures.
+/// Weaker arm motions (θ = 8) fail 12/20, θ = 4 fails 7/20.
+const GAMBLES: [f64; 3] = [6.0, 6.0, 15.0];
+
+fn episodes(policy: &ArmPolicy, n: u64) -> Vec<UbotEpisode> {
+    let s = UbotSettings::default();
+    (0..n)
+        .map(|seed| {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            run_policy(&s, policy, &mut rng).unwrap()
+        })
+        .collect()
+}
+
+/// Base pitch (rad, forward positive) from a [w, x, y, z] quaternion: the
+/// body z axis's x and z components are 2(xz + wy) and 1 − 2(x² + y²).
+fn pitch_of(q: [f64; 4]) -> f64 {
+    let [w, x, y, z] = q;
+    (2.0 * (x * z + w * y)).atan2(1.0 - 2.0 * (x * x + y * y))
+}
+
+#[test]
+fn dimensions_are_the_papers() {
+    let d = Dimensions::UBOT5;
+    assert!((d.total_mass() - 19.0).abs() < 1e-9, "{}", d.total_mass());
+    assert!((d.height() - 0.60).abs() < 1e-9, "{}", d.height());
+}
+
+#[test]
+fn lqr_alone_holds_upright_for_10_s_from_a_2_degree_tilt() {
+    let s = UbotSettings {
+        impact: false,
+        horizon: 10.0,
+        initial_tilt: 2f64.to_radians(),
+        ..UbotSettings::default()
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let (ep, trace) = run_traced(&s, &ArmPolicy::Fixed, &mut rng, 0.05).unwrap();
+    assert!(!ep.failed, "{:?}", ep.failure);
+    let base = trace.bodies.iter().position(|b| b.name == "base").unwrap();
+    let err: Vec<(f64, f64)> = trace
+        .frames
+        .iter()
+        .map(|f| {
+            (
+                f.time,
+                (pitch_of(f.poses[base].quaternion) - ep.balance_pitch).abs(),
+            )
+        })
+        .collect();
+    let last = err.last().unwrap().0;
+    assert!(last >= 10.0 - 1e-6, "ran {last} s");
+    let window = |a: f64, b: f64| {
+        err.iter()
+            .filter(|(t, _)| *t >= a && *t < b)
+            .map(|(_, e)| *e)
+            .fold(0.0, f64::max)
+    };
+    let start = err[0].1;
+    assert!((start - 2f64.to_radians()).abs() < 1e-9, "{start}");
+    let late = window(8.0, 10.01);
+    // Decay: the last 2 s stay within a tenth of the initial error (the
+    // residue is the IMU noise, σ = 0.003 rad, filtered by the loop).
+    assert!(late < 0.1 * start, "late error {late} vs initial {start}");
+    assert!(
+        window(0.0, 10.01) < 4.0 * start,
+        "overshoot {}",
+        window(0.0, 10.01)
+    );
+}
+
+#[test]
+fn fixed_arms_fail_against_the_impact() {
+    let eps = episodes(&ArmPolicy::Fixed, 20);
+    let fails = eps.iter().filter(|e| e.failed).count();
+    assert!(fails >= 18, "fixed arms failed {fails}/20");
+    for e in &eps {
+        let p = e.impact_momentum.unwrap();
+        assert!((5.0..15.0).contains(&p), "impact momentum {p}");
+        // "impact force approximately equal to the robot's total mass in
+        // earth gravity" (186 N).
+        assert!(
+            (120.0..300.0).contains(&e.peak_impact_force),
+            "{}",
+            e.peak_impact_force
+        );
+    }
+}
+
+#[test]
+fn a_policy_recovers_reliably_and_another_gambles() {
+    let recover = episodes(&ArmPolicy::from_theta(&RECOVERS).unwrap(), 20);
+    let ok = recover.iter().filter(|e| !e.failed).count();
+    assert!(ok >= 19, "{RECOVERS:?} recovered {ok}/20");
+    let gamble = episodes(&ArmPolicy::from_theta(&GAMBLES).unwrap(), 20);
+    let fails = gamble.iter().filter(|e| e.failed).count();
+    assert!((6..=14).contains(&fails), "{GAMBLES:?} failed {fails}/20");
+    // Eq. 21: a failed episode costs h = 5 plus its energy.
+    for e in recover.iter().chain(&gamble) {
+        let h = if e.failed { 5.0 } else { 0.0 };
+        assert!((e.cost - (h + 0.1 * e.energy)).abs() < 1e-12);
+    }
+}
+
+/// No free energy: the arm motors' ∫Σ|I V| dt is at least the mechanical
+/// work ∫Σ τ q̇ dt the simulation says they did on the arms, for a strong
+/// policy (motors near stall, much copper loss), a fast one and the hold.
+#[test]
+fn electrical_energy_covers_mechanical_work() {
+    let s = UbotSettings::default();
+    for (i, policy) in [
+        ArmPolicy::from_theta(&[1.0, 1.0, 1.0]).unwrap(),
+        ArmPolicy::from_theta(&[15.0, 4.0, 2.0]).unwrap(),
+        ArmPolicy::Fixed,
+    ]
+    .iter()
+    .enumerate()
+    {
+        let mut rng = ChaCha8Rng::seed_from_u64(40 + i as u64);
+        let e = run_policy(&s, policy, &mut rng).unwrap();
+        assert!(e.energy > 0.0 && e.energy.is_finite());
+        assert!(
+            e.energy >= e.mechanical_work,
+            "{policy:?}: energy {} < work {}",
+            e.energy,
+            e.mechanical_work
+        );
+        if i == 0 {
+            // The strong policy really does work on the arms.
+            assert!(e.mechanical_work > 1.0, "{}", e.mechanical_work);
+        }
+    }
+}
+
+#[test]
+fn impact_momentum_matches_the_paper() {
+    let s = UbotSettings::default();
+    let rig = s.impact_rig();
+    let mut rng = ChaCha8Rng::seed_from_u64(2012);
+    let ps: Vec<f64> = (0..1000)
+        .map(|_| {
+            let target = rig
+                .draw_momentum(s.impact_momentum_mean, s.impact_momentum_std, &mut rng)
+                .unwrap();
+            swing_momentum(&rig, rig.release_angle(target).unwrap(), s.dt).unwrap()
+        })
+        .collect();
+    let n = ps.len() as f64;
+    let mean = ps.iter().sum::<f64>() / n;
+    let std = (ps.iter().map(|p| (p - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+    assert!((mean - 9.9).abs() <= 0.1, "mean {mean}");
+    assert!((std - 0.8).abs() <= 0.1, "std {std}");
+}
+
+#[test]
+fn same_seed_same_cost_bit_for_bit() {
+    let s = UbotSettings::default();
+    let run = |seed| {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        run_episode(&s, &[3.0, 5.0, 9.0], &mut rng).unwrap()
+    };
+    let (a, b, c) = (run(7), run(7), run(8));
+    assert_eq!(a.cost.to_bits(), b.cost.to_bits());
+    assert_eq!(a.energy.to_bits(), b.energy.to_bits());
+    assert_ne!(a.cost.to_bits(), c.cost.to_bits());
+}
+
+/// The default step (1 ms) against half of it on 5 policies across the box:
+/// costs within 2%. Sensor noise is off so both runs see the same
+/// disturbance (the noise is drawn per step).
+#[test]
+fn half_step_changes_costs_by_under_2_percent() {
+    let base = UbotSettings {
+        pitch_noise: 0.0,
+        rate_noise: 0.0,
+        ..UbotSettings::default()
+    };
+    let half = UbotSettings {
+        dt: base.dt / 2.0,
+        ..base.clone()
+    };
+    for theta in [
+        [2.7, 2.7, 15.0],
+        [1.0, 1.0, 1.0],
+        [4.0, 8.0, 3.0],
+        [15.0, 15.0, 15.0],
+        [6.0, 6.0, 15.0],
+    ] {
+        let cost = |s: &UbotSettings| {
+            let mut rng = ChaCha8Rng::seed_from_u64(11);
+            run_episode(s, &theta, &mut rng).unwrap()
+        };
+        let (a, b) = (cost(&base), cost(&half));
+        assert_eq!(a.failed, b.failed, "{theta:?}: failure flips with the step");
+        let rel = (a.cost - b.cost).abs() / b.cost.abs();
+        assert!(
+            rel < 0.02,
+            "{theta:?}: cost {} at 1 ms vs {} at 0.5 ms",
+            a.cost,
+            b.cost
+        );
+    }
+}
+
+#[test]
+fn bad_input_is_an_error_not_a_panic() {
+    let s = UbotSettings::default();
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    for theta in [
+        vec![1.0, 2.0],
+        vec![0.5, 2.0, 3.0],
+        vec![1.0, f64::NAN, 3.0],
+    ] {
+        assert!(matches!(
+            run_episode(&s, &theta, &mut rng),
+            Err(UbotError::Policy(_))
+        ));
+    }
+    let bad = UbotSettings {
+        dt: -1.0,
+        ..UbotSettings::default()
+    };
+    assert!(matches!(
+        run_episode(&bad, &[2.0; 3], &mut rng),
+        Err(UbotError::Settings(_))
+    ));
+    let parsed: Result<UbotSettings, _> = toml::from_str("horizon = 2.0\nwheel_torque = 3.0\n");
+    assert!(parsed.unwrap_err().to_string().contains("wheel_torque"));
+    let parsed: UbotSettings = toml::from_str("horizon = 2.0").unwrap();
+    assert_eq!(parsed.horizon, 2.0);
+    assert_eq!(parsed.dt, UbotSettings::default().dt);
+}
