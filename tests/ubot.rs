@@ -248,3 +248,53 @@ fn bad_input_is_an_error_not_a_panic() {
     assert_eq!(parsed.horizon, 2.0);
     assert_eq!(parsed.dt, UbotSettings::default().dt);
 }
+
+/// The contact layer on its own: a ball dropped on the floor comes to rest
+/// with its centre one radius up, sunk by the spring's static deflection
+/// m g / k (the independent value), and collisions run from two threads
+/// at once (under the process-wide lock) without corrupting each other.
+#[test]
+fn a_ball_settles_on_the_floor_at_its_radius() {
+    use vbo::sim::collision::{ContactWorld, Shape, Surface};
+    use vbo::sim::ode::{MassProperties, World};
+    let drop = || {
+        let mut cw = ContactWorld::new(World::new(9.81).unwrap()).unwrap();
+        let floor = cw
+            .add_geom(
+                Shape::Plane {
+                    normal: [0.0, 0.0, 1.0],
+                    d: 0.0,
+                },
+                None,
+                [0.0; 3],
+            )
+            .unwrap();
+        let body = cw
+            .world_mut()
+            .add_body(MassProperties::cuboid(2.0, [0.2; 3]), [0.0, 0.0, 0.5])
+            .unwrap();
+        let ball = cw
+            .add_geom(Shape::Sphere { radius: 0.1 }, Some(body), [0.0; 3])
+            .unwrap();
+        let surface = Surface {
+            mu: 0.5,
+            stiffness: 2.0e4,
+            damping: 300.0,
+            slip: 0.0,
+        };
+        for _ in 0..3000 {
+            for c in cw.collide(ball, floor) {
+                cw.add_contact(&c, &surface, 0.001).unwrap();
+            }
+            cw.world_mut().step(0.001).unwrap();
+            cw.clear_contacts();
+        }
+        cw.world().position(body)[2]
+    };
+    let other = std::thread::spawn(drop);
+    let z = drop();
+    let z_other = other.join().unwrap();
+    let expect = 0.1 - 2.0 * 9.81 / 2.0e4;
+    assert!((z - expect).abs() < 1e-4, "rests at {z}, expected {expect}");
+    assert_eq!(z.to_bits(), z_other.to_bits());
+}

@@ -261,14 +261,16 @@ impl ContactWorld {
             mode |= sys::dContactSlip1 | sys::dContactSlip2;
         }
         let (g1, g2) = (self.geom_raw(point.first), self.geom_raw(point.second));
-        let mut contact = sys::dContact::default();
-        contact.surface = sys::dSurfaceParameters {
-            mode,
-            mu: surface.mu,
-            soft_erp: erp,
-            soft_cfm: cfm,
-            slip1: surface.slip,
-            slip2: surface.slip,
+        let mut contact = sys::dContact {
+            surface: sys::dSurfaceParameters {
+                mode,
+                mu: surface.mu,
+                soft_erp: erp,
+                soft_cfm: cfm,
+                slip1: surface.slip,
+                slip2: surface.slip,
+                ..Default::default()
+            },
             ..Default::default()
         };
         contact.geom.pos[..3].copy_from_slice(&point.position);

@@ -705,7 +705,7 @@ impl<'a> Episode<'a> {
         let initial_pitch_error = (self.pitch().0 - self.balance_pitch).abs();
         loop {
             if let Some((tr, every)) = trace.as_mut() {
-                if step % *every == 0 {
+                if step.is_multiple_of(*every) {
                     self.record(tr, time);
                 }
             }
@@ -797,8 +797,8 @@ impl<'a> Episode<'a> {
             };
             let mut drives = Vec::with_capacity(8);
             for side in 0..2 {
-                for j in 0..4 {
-                    let h = self.robot.arms[side].joints[j];
+                let joints = self.robot.arms[side].joints;
+                for (j, h) in joints.into_iter().enumerate() {
                     let (q, qd) = self.cw.world().hinge_angle(h);
                     let motor = s.arm_motor(j);
                     let (v0, kd) = match mode {
