@@ -102,6 +102,12 @@ pub struct UbotSettings {
     pub friction_spread: f64,
     /// Coulomb friction of each wheel bearing (N m). Default 0.05.
     pub wheel_friction: f64,
+    /// Wheel gear backlash: the total play between motor and wheel (rad at
+    /// the wheel; 0 = none). Default 0. Inside the play the motor spins its
+    /// rotor freely (reflected inertia [`WHEEL_ROTOR_INERTIA`]) and
+    /// transmits nothing; the encoders sit on the motor side, so the
+    /// balancer sees the wheel angle plus the play's offset.
+    pub wheel_backlash: f64,
     /// Tire-floor Coulomb friction coefficient. Default 0.9 (rubber on
     /// a hard floor).
     pub tire_mu: f64,
@@ -163,6 +169,7 @@ impl Default for UbotSettings {
             hinge_friction: 0.3,
             friction_spread: 0.3,
             wheel_friction: 0.05,
+            wheel_backlash: 0.0,
             tire_mu: 0.9,
             tire_slip: 0.0,
             pitch_noise: 0.003,
@@ -226,6 +233,7 @@ impl UbotSettings {
             ("hinge_friction", self.hinge_friction),
             ("friction_spread", self.friction_spread),
             ("wheel_friction", self.wheel_friction),
+            ("wheel_backlash", self.wheel_backlash),
             ("tire_slip", self.tire_slip),
             ("pitch_noise", self.pitch_noise),
             ("rate_noise", self.rate_noise),
@@ -698,6 +706,7 @@ impl<'a> Episode<'a> {
         // Unwrapped relative wheel angles.
         let mut wheel_rel = [0.0; 2];
         let mut wheel_prev = [0.0; 2];
+        let mut play = [Play::default(); 2];
         for (i, &h) in self.robot.wheel_joints.iter().enumerate() {
             wheel_prev[i] = self.cw.world().hinge_angle(h).0;
             wheel_rel[i] = wheel_prev[i];
@@ -758,8 +767,10 @@ impl<'a> Episode<'a> {
                 wheel_prev[i] = a;
                 wheel_rate[i] = r;
             }
-            let theta = 0.5 * (wheel_rel[0] + wheel_rel[1]) + pitch_m;
-            let theta_rate = 0.5 * (wheel_rate[0] + wheel_rate[1]) + rate_m;
+            let motor_rel = [0, 1].map(|i| wheel_rel[i] + play[i].offset);
+            let motor_rate = [0, 1].map(|i| wheel_rate[i] + play[i].rate);
+            let theta = 0.5 * (motor_rel[0] + motor_rel[1]) + pitch_m;
+            let theta_rate = 0.5 * (motor_rate[0] + motor_rate[1]) + rate_m;
             let tau = self
                 .lqr
                 .torque([pitch_m - self.balance_pitch, rate_m, theta, theta_rate]);
@@ -767,11 +778,12 @@ impl<'a> Episode<'a> {
             let diff = -s.yaw_damping * yaw_rate;
             for (i, &h) in self.robot.wheel_joints.iter().enumerate() {
                 let want = 0.5 * tau + if i == 0 { -0.5 * diff } else { 0.5 * diff };
-                let out = s.wheel_motor.drive_torque(want, wheel_rate[i]);
+                let out = s.wheel_motor.drive_torque(want, motor_rate[i]);
+                let transmitted = play[i].transmit(out.torque, s.wheel_backlash / 2.0, dt);
                 let friction = coulomb(s.wheel_friction, wheel_rate[i]);
                 self.cw
                     .world_mut()
-                    .add_hinge_torque(h, out.torque + friction);
+                    .add_hinge_torque(h, transmitted + friction);
             }
 
             // The trunk servo holds the torso straight on the base.
@@ -918,6 +930,45 @@ pub const FRICTION_SMOOTHING: f64 = 0.5;
 /// enough that the torso's yaw on the base stays under a degree.
 const TRUNK_STIFFNESS: f64 = 500.0;
 const TRUNK_DAMPING: f64 = 10.0;
+
+/// The reflected rotor inertia of a wheel motor at the wheel (kg m²),
+/// which moves alone inside the backlash.
+pub const WHEEL_ROTOR_INERTIA: f64 = 0.002;
+
+/// The state of one wheel gear's play: the motor side's offset from the
+/// wheel (within ±half the backlash) and its rate relative to the wheel.
+#[derive(Debug, Clone, Copy, Default)]
+struct Play {
+    offset: f64,
+    rate: f64,
+}
+
+impl Play {
+    /// The torque that reaches the wheel this step when the motor makes
+    /// `torque`. Engaged (at one end of the play and pushing into it) the
+    /// gear transmits all of it; otherwise the rotor accelerates through
+    /// the gap and transmits nothing, engaging without rebound at the end.
+    /// (The stator's reaction to the free rotor is neglected: crossing
+    /// 0.05 rad of play at 1 N m takes about 14 ms.)
+    fn transmit(&mut self, torque: f64, half: f64, dt: f64) -> f64 {
+        if half <= 0.0 {
+            return torque;
+        }
+        let engaged =
+            (self.offset >= half && torque > 0.0) || (self.offset <= -half && torque < 0.0);
+        if engaged {
+            self.rate = 0.0;
+            return torque;
+        }
+        self.rate += torque / WHEEL_ROTOR_INERTIA * dt;
+        self.offset += self.rate * dt;
+        if self.offset.abs() >= half {
+            self.offset = half.copysign(self.offset);
+            self.rate = 0.0;
+        }
+        0.0
+    }
+}
 
 /// What the arm motors do in one step.
 #[derive(Debug, Clone, Copy)]
