@@ -13,8 +13,11 @@
 //!
 //! vbo's choice: one [`ode::World`] per thread, never shared (`World` is
 //! `Send` but not `Sync`), and no collision calls outside a process-wide
-//! lock. The wrappers in this module expose no collision API without that
-//! lock, so episodes of models without contacts run fully in parallel.
+//! lock ([`collision`]'s `COLLISION`, taken inside every
+//! `ContactWorld::collide`), so stepping runs fully in parallel. Each world
+//! also gets its own self-threaded step implementation: ODE's built-in
+//! default is one shared instance, and two threads stepping through it at
+//! once abort inside ODE.
 //! `dInitODE2` runs once per process ([`ode::init`], behind a `OnceLock`);
 //! `dCloseODE` is deliberately never called, since a world may still be live
 //! on another thread when `main` returns, and the OS reclaims the global data.
