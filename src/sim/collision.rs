@@ -6,7 +6,7 @@
 //!
 //! Debian's libode keeps the data its colliders cache in one global set (no
 //! `ODE_EXT_mt_collisions`, see [`super`]), so every `dCollide` in this
-//! process runs while holding [`COLLISION`], a `static Mutex<()>`. The lock is
+//! process runs while holding `COLLISION`, a `static Mutex<()>`. The lock is
 //! taken inside [`ContactWorld::collide`] and released before it returns;
 //! nothing else in vbo calls into ODE's collision code. Stepping worlds
 //! (`dWorldStep`) needs no lock and runs in parallel.

@@ -13,7 +13,7 @@
 //!
 //! vbo's choice: one [`ode::World`] per thread, never shared (`World` is
 //! `Send` but not `Sync`), and no collision calls outside a process-wide
-//! lock ([`collision`]'s `COLLISION`, taken inside every
+//! lock (`COLLISION` in [`collision`], taken inside every
 //! `ContactWorld::collide`), so stepping runs fully in parallel. Each world
 //! also gets its own self-threaded step implementation: ODE's built-in
 //! default is one shared instance, and two threads stepping through it at

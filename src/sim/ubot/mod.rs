@@ -411,7 +411,7 @@ pub struct UbotEpisode {
     pub final_pitch_error: f64,
     /// Policy time at which the arms began retracting, if they did.
     pub retract_time: Option<f64>,
-    /// The drawn initial arm configuration [side][joint] (rad).
+    /// The drawn initial arm configuration, `[side][joint]` (rad).
     pub initial_arms: [[f64; 4]; 2],
 }
 
