@@ -21,6 +21,7 @@ pub mod model;
 pub mod objective;
 pub mod optim;
 pub mod prior;
+pub mod render;
 pub mod scenario;
 pub mod sim;
 pub mod surrogate;

@@ -43,9 +43,41 @@ enum Command {
     Observe(ObserveArgs),
     /// Run one policy of a scenario's objective several times.
     Eval(EvalArgs),
+    /// Draw one episode of a simulated robot as an SVG strip of frames
+    /// (side view, as in Fig. 7).
+    Render(RenderArgs),
     /// The true cost distribution on a K^D grid of policies (Fig. 2);
     /// continues an interrupted grid in the same --out file.
     Grid(GridArgs),
+}
+
+/// The robots `vbo render` can draw.
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+enum Robot {
+    /// The uBot-5 balance-recovery model.
+    Ubot,
+}
+
+#[derive(Args, Debug)]
+struct RenderArgs {
+    /// Which robot.
+    robot: Robot,
+    /// The policy θ = θ_left_pitch,θ_right_pitch,θ_lateral (each in [1, 15]).
+    #[arg(long, value_delimiter = ',', required = true)]
+    at: Vec<f64>,
+    /// The seed of the episode's randomness (impact, arm start, friction).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// The output folder (ubot-strip.svg is written there).
+    #[arg(long)]
+    out: PathBuf,
+    /// A scenario whose [objective] settings to use (default: the built-in
+    /// model).
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// How many frames the strip shows.
+    #[arg(long, default_value_t = 8)]
+    frames: usize,
 }
 
 #[derive(Args, Debug)]
@@ -443,6 +475,41 @@ fn eval(args: EvalArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+fn render(args: RenderArgs) -> anyhow::Result<()> {
+    let Robot::Ubot = args.robot;
+    let settings = match &args.scenario {
+        Some(path) => match Scenario::load(path)?.objective {
+            vbo::objective::ObjectiveSpec::Ubot(settings) => settings,
+            _ => anyhow::bail!("{} is not a ubot scenario", path.display()),
+        },
+        None => vbo::sim::ubot::UbotSettings::default(),
+    };
+    let theta: [f64; 3] = args
+        .at
+        .as_slice()
+        .try_into()
+        .map_err(|_| anyhow::anyhow!("--at needs 3 values, got {}", args.at.len()))?;
+    let policy = vbo::sim::ubot::ArmPolicy::from_theta(&theta)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
+    let (episode, trace) = vbo::sim::ubot::run_traced(&settings, &policy, &mut rng, 0.02)?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let title = format!(
+        "uBot-5, θ = [{:.2}, {:.2}, {:.2}], seed {}: cost {:.3}, {}",
+        theta[0],
+        theta[1],
+        theta[2],
+        args.seed,
+        episode.cost,
+        if episode.failed { "fell" } else { "recovered" }
+    );
+    let path = args.out.join("ubot-strip.svg");
+    std::fs::write(&path, vbo::render::strip(&trace, args.frames, &title))
+        .with_context(|| format!("writing {}", path.display()))?;
+    println!("{title}\n{}", path.display());
+    Ok(())
+}
+
 fn grid(args: GridArgs) -> anyhow::Result<()> {
     let scenario = Scenario::load(&args.scenario)?;
     let bar = std::io::stderr().is_terminal().then(|| {
@@ -503,5 +570,6 @@ fn main() -> anyhow::Result<()> {
         Command::Observe(args) => observe(args),
         Command::Eval(args) => eval(args),
         Command::Grid(args) => grid(args),
+        Command::Render(args) => render(args),
     }
 }

@@ -11,6 +11,7 @@ use serde::Deserialize;
 
 use crate::scenario::Parameter;
 use crate::sim::pendulum::{BangBang, PendulumSettings, Swingup};
+use crate::sim::ubot::{run_episode, UbotSettings, THETA_BOUNDS};
 
 /// A trial that produced no cost.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
@@ -86,6 +87,9 @@ pub enum ObjectiveSpec {
     /// The noisy pendulum swing-up of Fig. 2-4 ([`crate::sim::pendulum`]);
     /// every physical number is a setting of this section.
     Pendulum(PendulumSettings),
+    /// The uBot-5 balance recovery of Fig. 5-7 ([`crate::sim::ubot`]);
+    /// θ = [θ_left_pitch, θ_right_pitch, θ_lateral] ∈ [1, 15]³.
+    Ubot(UbotSettings),
     /// Trials run outside vbo (a real robot), recorded by hand with
     /// `vbo suggest` / `vbo observe`; any number of parameters.
     External {},
@@ -99,6 +103,15 @@ impl ObjectiveSpec {
             ObjectiveSpec::Hartmann3 {} => Box::new(Hartmann3),
             ObjectiveSpec::Branin {} => Box::new(Branin),
             ObjectiveSpec::External {} => Box::new(External),
+            ObjectiveSpec::Ubot(settings) => {
+                settings.check().map_err(|e| ObjectiveError::Failed {
+                    objective: "ubot",
+                    reason: e.to_string(),
+                })?;
+                Box::new(Ubot {
+                    settings: settings.clone(),
+                })
+            }
             ObjectiveSpec::Pendulum(settings) => {
                 settings.validate().map_err(|e| ObjectiveError::Failed {
                     objective: "pendulum",
@@ -416,6 +429,49 @@ impl Objective for Pendulum {
 
     fn extra_columns(&self) -> Vec<String> {
         ["reached", "time_to_upright", "swings", "torque_max"]
+            .map(String::from)
+            .to_vec()
+    }
+}
+
+/// The uBot-5 balance recovery (eq. 21): arm powers u_i = e^{−θ_i t} after
+/// the impact; a failure adds h to the cost. Each trial builds its own ODE
+/// world; collision runs under the process-wide lock of [`crate::sim`].
+#[derive(Debug, Clone)]
+pub struct Ubot {
+    settings: UbotSettings,
+}
+
+impl Objective for Ubot {
+    fn name(&self) -> &'static str {
+        "ubot"
+    }
+
+    fn domain(&self) -> Vec<(f64, f64)> {
+        vec![THETA_BOUNDS; 3]
+    }
+
+    fn evaluate(&self, theta: &[f64], rng: &mut ChaCha8Rng) -> Result<Trial, ObjectiveError> {
+        check_domain(self, theta)?;
+        let episode =
+            run_episode(&self.settings, theta, rng).map_err(|e| ObjectiveError::Failed {
+                objective: "ubot",
+                reason: e.to_string(),
+            })?;
+        Ok(Trial {
+            cost: episode.cost,
+            extras: vec![
+                episode.failed.to_string(),
+                episode.energy.to_string(),
+                episode
+                    .impact_momentum
+                    .map_or_else(String::new, |p| p.to_string()),
+            ],
+        })
+    }
+
+    fn extra_columns(&self) -> Vec<String> {
+        ["failed", "energy", "impact_momentum"]
             .map(String::from)
             .to_vec()
     }
