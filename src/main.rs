@@ -479,7 +479,7 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
     let Robot::Ubot = args.robot;
     let settings = match &args.scenario {
         Some(path) => match Scenario::load(path)?.objective {
-            vbo::objective::ObjectiveSpec::Ubot(settings) => settings,
+            vbo::objective::ObjectiveSpec::Ubot(settings) => *settings,
             _ => anyhow::bail!("{} is not a ubot scenario", path.display()),
         },
         None => vbo::sim::ubot::UbotSettings::default(),

@@ -89,7 +89,7 @@ pub enum ObjectiveSpec {
     Pendulum(PendulumSettings),
     /// The uBot-5 balance recovery of Fig. 5-7 ([`crate::sim::ubot`]);
     /// θ = [θ_left_pitch, θ_right_pitch, θ_lateral] ∈ [1, 15]³.
-    Ubot(UbotSettings),
+    Ubot(Box<UbotSettings>),
     /// Trials run outside vbo (a real robot), recorded by hand with
     /// `vbo suggest` / `vbo observe`; any number of parameters.
     External {},
@@ -109,7 +109,7 @@ impl ObjectiveSpec {
                     reason: e.to_string(),
                 })?;
                 Box::new(Ubot {
-                    settings: settings.clone(),
+                    settings: settings.as_ref().clone(),
                 })
             }
             ObjectiveSpec::Pendulum(settings) => {
