@@ -1,11 +1,35 @@
 # vbo: make-style reproduction of the paper's figures, plus the usual chores.
+#
+#   make paper     every figure below (about 2-4 minutes on 2 cores)
+#   make fig1 ... fig6
+#   make clean     remove results/
+#
+# Every output depends on its scenario file and on the release binary, so
+# make redoes exactly what a changed scenario or a rebuilt vbo invalidates.
+# Seeds and sizes are variables: `make fig2 GRID_REPEAT=20`, `make SEED=2 fig3`.
 
 CARGO ?= cargo
+VBO := target/release/vbo
+R := results
+SEED ?= 1
+GRID_RES ?= 20
+GRID_REPEAT ?= 100
+FIG3_RES ?= 60
+FIG4_DRAWS ?= 5
+# Fig. 6 needs the uBot's trials (kappa,trial,cost,failed) and the fixed-arm
+# baseline (trial,cost,failed); point these at them.
+FIG6_TRIALS ?= $(R)/fig6/trials.csv
+FIG6_BASELINE ?= $(R)/fig6/baseline.csv
 
-.PHONY: all test bench check
+SOURCES := $(shell find src sys -name '*.rs') Cargo.toml Cargo.lock build.rs
 
-all:
-	$(CARGO) build --release
+.PHONY: all test bench check paper fig1 fig2 fig3 fig4 fig6 fig6-missing clean
+
+all: $(VBO)
+
+$(VBO): $(SOURCES)
+	$(CARGO) build --release --bin vbo
+	@touch $@
 
 test:
 	$(CARGO) test --workspace
@@ -16,3 +40,73 @@ bench:
 check:
 	$(CARGO) fmt --all --check
 	$(CARGO) clippy --workspace --all-targets -- -D warnings
+
+paper: fig1 fig2 fig3 fig4 $(if $(wildcard $(FIG6_TRIALS)),fig6,fig6-missing)
+
+fig6-missing:
+	@echo "fig6 skipped: no uBot trials at $(FIG6_TRIALS) (see FIG6_TRIALS in the Makefile)"
+
+# A whole `vbo run` (evaluations.csv, model.json, selections.csv, written in
+# that order); a stale folder is removed first, since runs never overwrite.
+define vbo_run
+	rm -rf $(@D)
+	$(VBO) run $< --seed $(SEED) --out $(@D)
+endef
+
+# ---- Fig. 1: the 1-D synthetic cost, BO vs VBO --------------------------
+fig1: $(R)/fig1/fig1.png $(R)/fig1/vbo-convergence.png $(R)/fig1/bo-convergence.png
+
+$(R)/fig1/vbo/selections.csv: scenarios/fig1-synthetic-vbo.toml $(VBO)
+	$(vbo_run)
+
+$(R)/fig1/bo/selections.csv: scenarios/fig1-synthetic-bo.toml $(VBO)
+	$(vbo_run)
+
+$(R)/fig1/fig1.png: scenarios/fig1-synthetic-vbo.toml $(R)/fig1/bo/selections.csv $(R)/fig1/vbo/selections.csv $(VBO)
+	$(VBO) plot fig1 --scenario $< --run BO=$(R)/fig1/bo --run VBO=$(R)/fig1/vbo --out $(basename $@)
+
+$(R)/fig1/%-convergence.png: $(R)/fig1/%/selections.csv $(VBO)
+	$(VBO) plot convergence --run $(<D) --out $(basename $@)
+
+# ---- Fig. 2: the true pendulum landscape (20 x 20 x 100) ----------------
+fig2: $(R)/fig2/fig2.png
+
+# `vbo grid` resumes an interrupted grid.part; the finished grid is renamed.
+$(R)/fig2/grid.csv: scenarios/fig2-pendulum-grid.toml $(VBO)
+	mkdir -p $(@D)
+	$(VBO) grid $< --resolution $(GRID_RES) --repeat $(GRID_REPEAT) --seed $(SEED) --out $@.part
+	mv $@.part $@
+
+$(R)/fig2/fig2.png: $(R)/fig2/grid.csv $(VBO)
+	$(VBO) plot fig2 --grid $< --out $(basename $@)
+
+# ---- Fig. 3: VBO on the pendulum, N = 40 --------------------------------
+fig3: $(R)/fig3/fig3.png $(R)/fig3/convergence.png
+
+$(R)/fig3/run/selections.csv: scenarios/fig3-pendulum-vbo.toml $(VBO)
+	$(vbo_run)
+
+$(R)/fig3/fig3.png: $(R)/fig3/run/selections.csv $(VBO)
+	$(VBO) plot fig3 --run $(<D) --resolution $(FIG3_RES) --out $(basename $@)
+
+$(R)/fig3/convergence.png: $(R)/fig3/run/selections.csv $(VBO)
+	$(VBO) plot convergence --run $(<D) --out $(basename $@)
+
+# ---- Fig. 4: the selected pendulum policies under several torques ------
+fig4: $(R)/fig4/fig4.png
+
+$(R)/fig4/fig4.png: scenarios/fig3-pendulum-vbo.toml $(R)/fig3/run/selections.csv $(VBO)
+	$(VBO) plot fig4 --scenario $< --selections $(R)/fig3/run/selections.csv --draws $(FIG4_DRAWS) --seed $(SEED) --out $(basename $@)
+
+# ---- Fig. 6: the uBot's four kappa policies, 10 trials each ------------
+fig6: $(R)/fig6/fig6.png
+
+$(R)/fig6/fig6.png: $(FIG6_TRIALS) $(wildcard $(FIG6_BASELINE)) $(VBO)
+	$(VBO) plot fig6 --trials $(FIG6_TRIALS) $(if $(wildcard $(FIG6_BASELINE)),--baseline $(FIG6_BASELINE)) --out $(basename $@)
+
+$(R)/fig6/trials.csv:
+	@echo "no uBot trials at $@: the uBot objective is not wired yet; run make fig6 FIG6_TRIALS=path/to/trials.csv [FIG6_BASELINE=...]" >&2
+	@exit 1
+
+clean:
+	rm -rf $(R)

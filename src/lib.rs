@@ -20,6 +20,7 @@ mod linalg;
 pub mod model;
 pub mod objective;
 pub mod optim;
+pub mod plot;
 pub mod prior;
 pub mod scenario;
 pub mod sim;
