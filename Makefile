@@ -93,10 +93,16 @@ $(R)/fig3/convergence.png: $(R)/fig3/run/selections.csv $(VBO)
 	$(VBO) plot convergence --run $(<D) --out $(basename $@)
 
 # ---- Fig. 4: the selected pendulum policies under several torques ------
-fig4: $(R)/fig4/fig4.png
+fig4: $(R)/fig4/fig4.png $(R)/fig4/paper-policies.png
 
 $(R)/fig4/fig4.png: scenarios/fig3-pendulum-vbo.toml $(R)/fig3/run/selections.csv $(VBO)
 	$(VBO) plot fig4 --scenario $< --selections $(R)/fig3/run/selections.csv --draws $(FIG4_DRAWS) --seed $(SEED) --out $(basename $@)
+
+# The paper's two policies at the paper's three torques (Fig. 4 (a)-(f)).
+$(R)/fig4/paper-policies.png: scenarios/fig3-pendulum-vbo.toml $(VBO)
+	mkdir -p $(@D)
+	printf 'kappa,t1,t2,mean,std\n2,0.63,1.14,0,0\n-2,1.03,1.5,0,0\n' > $(R)/fig4/paper-policies.csv
+	$(VBO) plot fig4 --scenario $< --selections $(R)/fig4/paper-policies.csv --torque 3.4 --torque 4.0 --torque 4.6 --out $(basename $@)
 
 # ---- Fig. 6: the uBot's four kappa policies, 10 trials each ------------
 fig6: $(R)/fig6/fig6.png

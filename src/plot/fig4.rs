@@ -237,7 +237,7 @@ impl Fig4 {
         }
         chart
             .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
+            .position(SeriesLabelPosition::UpperLeft)
             .label_font(style::text(12))
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK.mix(0.4))

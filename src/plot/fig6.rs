@@ -200,7 +200,7 @@ impl Figure for Fig6 {
                     [(-0.5, lowest_failure - margin), (n as f64 - 0.5, y.1)],
                     SEEKING.mix(0.12).filled(),
                 )))?
-                .label("failed trials")
+                .label("failed trials (filled)")
                 .legend(|(x, y)| {
                     Rectangle::new([(x, y - 5), (x + 20, y + 5)], SEEKING.mix(0.25).filled())
                 });
@@ -212,7 +212,7 @@ impl Figure for Fig6 {
             chart.draw_series(g.trials.iter().enumerate().map(|(j, &(cost, failed))| {
                 let dx = 0.25 * ((j as f64 + 0.5) / k - 0.5) - 0.12;
                 let style = if failed {
-                    SEEKING.stroke_width(2)
+                    SEEKING.filled()
                 } else {
                     color.stroke_width(2)
                 };
