@@ -1,7 +1,7 @@
 //! Fig. 1: the 1-D synthetic cost. One panel per run (standard BO with the
 //! homoscedastic GP, VBO with the VHGP), each showing the run's cost
 //! samples, the true mean ± 2 std, the predicted mean ± 2 predicted std
-//! (√V[Ĵ*], eq. 9-10: model uncertainty plus the noise) and the CB (eq. 19)
+//! (`√V[Ĵ*]`, eq. 9-10: model uncertainty plus the noise) and the CB (eq. 19)
 //! selections of `selections.csv` (κ = ±1.5 in the paper's scenario).
 
 use std::path::{Path, PathBuf};

@@ -4,7 +4,7 @@
 //! - Fig. 2 reads a `vbo grid` CSV: the sample mean and std of R trials in
 //!   every cell of a K×K grid (the paper's 20×20×100, N = 40000).
 //! - Fig. 3 reads a run folder and predicts with its `model.json` on a fine
-//!   grid: E[Ĵ*] and √V[Ĵ*] (eq. 9-10), with the evaluated policies (white
+//!   grid: `E[Ĵ*]` and `√V[Ĵ*]` (eq. 9-10), with the evaluated policies (white
 //!   dots) and the CB selections (eq. 19; triangles, green κ > 0, red κ < 0).
 
 use std::path::{Path, PathBuf};
