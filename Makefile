@@ -18,12 +18,12 @@ FIG3_RES ?= 60
 FIG4_DRAWS ?= 5
 # Fig. 6 needs the uBot's trials (kappa,trial,cost,failed) and the fixed-arm
 # baseline (trial,cost,failed); point these at them.
-FIG6_TRIALS ?= $(R)/fig6/trials.csv
+FIG6_TRIALS ?= $(R)/fig6/run/selection_trials.csv
 FIG6_BASELINE ?= $(R)/fig6/baseline.csv
 
 SOURCES := $(shell find src sys -name '*.rs') Cargo.toml Cargo.lock build.rs
 
-.PHONY: all test bench check paper fig1 fig2 fig3 fig4 fig6 fig6-missing clean
+.PHONY: all test bench check paper fig1 fig2 fig3 fig4 fig6 clean
 
 all: $(VBO)
 
@@ -41,10 +41,8 @@ check:
 	$(CARGO) fmt --all --check
 	$(CARGO) clippy --workspace --all-targets -- -D warnings
 
-paper: fig1 fig2 fig3 fig4 $(if $(wildcard $(FIG6_TRIALS)),fig6,fig6-missing)
+paper: fig1 fig2 fig3 fig4 fig6
 
-fig6-missing:
-	@echo "fig6 skipped: no uBot trials at $(FIG6_TRIALS) (see FIG6_TRIALS in the Makefile)"
 
 # A whole `vbo run` (evaluations.csv, model.json, selections.csv, written in
 # that order); a stale folder is removed first, since runs never overwrite.
@@ -110,9 +108,11 @@ fig6: $(R)/fig6/fig6.png
 $(R)/fig6/fig6.png: $(FIG6_TRIALS) $(wildcard $(FIG6_BASELINE)) $(VBO)
 	$(VBO) plot fig6 --trials $(FIG6_TRIALS) $(if $(wildcard $(FIG6_BASELINE)),--baseline $(FIG6_BASELINE)) --out $(basename $@)
 
-$(R)/fig6/trials.csv:
-	@echo "no uBot trials at $@: the uBot objective is not wired yet; run make fig6 FIG6_TRIALS=path/to/trials.csv [FIG6_BASELINE=...]" >&2
-	@exit 1
+# The VBO run (45 trials) and its four kappa selections, 10 fresh trials
+# each (the scenario's report.trials).
+$(R)/fig6/run/selection_trials.csv: scenarios/fig6-ubot.toml $(VBO)
+	rm -rf $(R)/fig6/run
+	$(VBO) run $< --seed $(SEED) --out $(R)/fig6/run
 
 clean:
 	rm -rf $(R)
