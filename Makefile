@@ -105,8 +105,13 @@ $(R)/fig4/paper-policies.png: scenarios/fig3-pendulum-vbo.toml $(VBO)
 # ---- Fig. 6: the uBot's four kappa policies, 10 trials each ------------
 fig6: $(R)/fig6/fig6.png
 
-$(R)/fig6/fig6.png: $(FIG6_TRIALS) $(wildcard $(FIG6_BASELINE)) $(VBO)
-	$(VBO) plot fig6 --trials $(FIG6_TRIALS) $(if $(wildcard $(FIG6_BASELINE)),--baseline $(FIG6_BASELINE)) --out $(basename $@)
+$(R)/fig6/fig6.png: $(FIG6_TRIALS) $(FIG6_BASELINE) $(VBO)
+	$(VBO) plot fig6 --trials $(FIG6_TRIALS) --baseline $(FIG6_BASELINE) --out $(basename $@)
+
+# The paper's baseline: the arms held fixed, the wheel LQR alone, 10 trials.
+$(R)/fig6/baseline.csv: scenarios/fig6-ubot.toml $(VBO)
+	mkdir -p $(@D)
+	$(VBO) eval $< --fixed-arms --repeat 10 --seed $(SEED) --out $@
 
 # The VBO run (45 trials) and its four kappa selections, 10 fresh trials
 # each (the scenario's report.trials).

@@ -13,6 +13,7 @@ use vbo::experiment::{self, Event, RunOptions};
 use vbo::fit::FitSettings;
 use vbo::journal::{self, Journal, Layout, Row};
 use vbo::model::{self, Model, SurrogateKind};
+use vbo::objective::Objective;
 use vbo::prior::Priors;
 use vbo::scenario::Scenario;
 
@@ -313,10 +314,14 @@ struct EvalArgs {
     #[arg(
         long,
         value_delimiter = ',',
-        required = true,
+        required_unless_present = "fixed_arms",
         allow_negative_numbers = true
     )]
     at: Vec<f64>,
+    /// uBot only: run the baseline with the arms held fixed (the wheel LQR
+    /// alone) instead of a policy; columns `trial,cost,failed,…`.
+    #[arg(long, conflicts_with = "at")]
+    fixed_arms: bool,
     /// How many trials.
     #[arg(long, default_value_t = 1)]
     repeat: usize,
@@ -593,6 +598,20 @@ fn observe(args: ObserveArgs) -> anyhow::Result<()> {
 
 fn eval(args: EvalArgs) -> anyhow::Result<()> {
     let scenario = Scenario::load(&args.scenario)?;
+    if args.fixed_arms {
+        let vbo::objective::ObjectiveSpec::Ubot(settings) = &scenario.objective else {
+            anyhow::bail!("--fixed-arms needs a ubot scenario");
+        };
+        let ubot = vbo::objective::Ubot::from(settings.as_ref().clone());
+        let mut out = output(args.out.as_ref())?;
+        writeln!(out, "trial,cost,{}", ubot.extra_columns().join(","))?;
+        for r in 0..args.repeat {
+            let mut rng = bo::stream(args.seed, r, bo::Stream::Trial);
+            let trial = ubot.fixed_arms(&mut rng)?;
+            writeln!(out, "{},{},{}", r + 1, trial.cost, trial.extras.join(","))?;
+        }
+        return Ok(());
+    }
     scenario
         .check_policy(&args.at)
         .map_err(|e| anyhow::anyhow!("--at: {e}"))?;

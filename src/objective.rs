@@ -11,7 +11,9 @@ use serde::Deserialize;
 
 use crate::scenario::Parameter;
 use crate::sim::pendulum::{BangBang, PendulumSettings, Swingup};
-use crate::sim::ubot::{run_episode, UbotSettings, THETA_BOUNDS};
+use crate::sim::ubot::{
+    run_episode, run_policy, ArmPolicy, UbotEpisode, UbotError, UbotSettings, THETA_BOUNDS,
+};
 
 /// A trial that produced no cost.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
@@ -453,21 +455,7 @@ impl Objective for Ubot {
 
     fn evaluate(&self, theta: &[f64], rng: &mut ChaCha8Rng) -> Result<Trial, ObjectiveError> {
         check_domain(self, theta)?;
-        let episode =
-            run_episode(&self.settings, theta, rng).map_err(|e| ObjectiveError::Failed {
-                objective: "ubot",
-                reason: e.to_string(),
-            })?;
-        Ok(Trial {
-            cost: episode.cost,
-            extras: vec![
-                episode.failed.to_string(),
-                episode.energy.to_string(),
-                episode
-                    .impact_momentum
-                    .map_or_else(String::new, |p| p.to_string()),
-            ],
-        })
+        ubot_trial(run_episode(&self.settings, theta, rng))
     }
 
     fn extra_columns(&self) -> Vec<String> {
@@ -475,4 +463,35 @@ impl Objective for Ubot {
             .map(String::from)
             .to_vec()
     }
+}
+
+impl Ubot {
+    /// One trial of the baseline the paper compares against: the arms held
+    /// fixed, only the wheel LQR balancing (same columns as a policy trial).
+    pub fn fixed_arms(&self, rng: &mut ChaCha8Rng) -> Result<Trial, ObjectiveError> {
+        ubot_trial(run_policy(&self.settings, &ArmPolicy::Fixed, rng))
+    }
+}
+
+impl From<UbotSettings> for Ubot {
+    fn from(settings: UbotSettings) -> Self {
+        Self { settings }
+    }
+}
+
+fn ubot_trial(episode: Result<UbotEpisode, UbotError>) -> Result<Trial, ObjectiveError> {
+    let episode = episode.map_err(|e| ObjectiveError::Failed {
+        objective: "ubot",
+        reason: e.to_string(),
+    })?;
+    Ok(Trial {
+        cost: episode.cost,
+        extras: vec![
+            episode.failed.to_string(),
+            episode.energy.to_string(),
+            episode
+                .impact_momentum
+                .map_or_else(String::new, |p| p.to_string()),
+        ],
+    })
 }

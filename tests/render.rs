@@ -41,3 +41,32 @@ fn render_writes_an_svg_strip_of_the_episode() {
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("3 values"));
 }
+
+#[test]
+fn the_fixed_arm_baseline_falls() {
+    let scenario =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/fig6-ubot.toml");
+    let out = Command::new(env!("CARGO_BIN_EXE_vbo"))
+        .arg("eval")
+        .arg(&scenario)
+        .args(["--fixed-arms", "--repeat", "3", "--seed", "2"])
+        .output()
+        .expect("vbo eval");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next(),
+        Some("trial,cost,failed,energy,impact_momentum")
+    );
+    let rows: Vec<&str> = lines.collect();
+    assert_eq!(rows.len(), 3);
+    assert!(
+        rows.iter().all(|r| r.split(',').nth(2) == Some("true")),
+        "{rows:?}"
+    );
+}
