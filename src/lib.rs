@@ -23,6 +23,7 @@ pub mod optim;
 pub mod prior;
 pub mod scenario;
 pub mod sim;
+pub mod study;
 pub mod surrogate;
 pub mod vhgp;
 

@@ -46,6 +46,53 @@ enum Command {
     /// The true cost distribution on a K^D grid of policies (Fig. 2);
     /// continues an interrupted grid in the same --out file.
     Grid(GridArgs),
+    /// Compare VBO, standard BO and random search over seeds (or, with
+    /// --merge, combine the shards of `vbo batch`).
+    Study(StudyArgs),
+    /// Run shard k of n of a study (one job of a job array).
+    Batch(BatchArgs),
+}
+
+#[derive(Args, Debug)]
+struct PlanArgs {
+    /// The scenario files.
+    scenarios: Vec<PathBuf>,
+    /// Seeds: `a..b` (inclusive), `a`, or a comma-separated list.
+    #[arg(long, default_value = "1..20")]
+    seeds: String,
+    /// Methods, comma-separated: vbo, bo, random.
+    #[arg(long, default_value = "vbo,bo,random")]
+    methods: String,
+    /// The study folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// Pendulum truth: reference grid points per parameter.
+    #[arg(long, default_value_t = 20)]
+    truth_resolution: usize,
+    /// Pendulum truth: episodes per reference grid cell.
+    #[arg(long, default_value_t = 100)]
+    truth_grid_repeat: usize,
+    /// Pendulum truth: episodes per evaluated policy.
+    #[arg(long, default_value_t = 100)]
+    truth_repeat: usize,
+}
+
+#[derive(Args, Debug)]
+struct StudyArgs {
+    #[command(flatten)]
+    plan: PlanArgs,
+    /// Combine the shard-k-of-n folders in --out instead of running.
+    #[arg(long)]
+    merge: bool,
+}
+
+#[derive(Args, Debug)]
+struct BatchArgs {
+    #[command(flatten)]
+    plan: PlanArgs,
+    /// Which slice: k/n (1 ≤ k ≤ n), e.g. `$SLURM_ARRAY_TASK_ID/3`.
+    #[arg(long)]
+    shard: vbo::study::Shard,
 }
 
 #[derive(Args, Debug)]
@@ -485,6 +532,61 @@ fn grid(args: GridArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+fn study(plan: PlanArgs, shard: Option<vbo::study::Shard>) -> anyhow::Result<()> {
+    use vbo::study::{self, Progress};
+    let scenarios = plan
+        .scenarios
+        .iter()
+        .map(|p| Scenario::load(p))
+        .collect::<Result<Vec<_>, _>>()?;
+    let settings = study::Settings {
+        seeds: study::parse_seeds(&plan.seeds)?,
+        methods: plan
+            .methods
+            .split(',')
+            .map(str::parse)
+            .collect::<Result<_, _>>()?,
+        truth: study::truth::TruthSettings {
+            resolution: plan.truth_resolution,
+            grid_repeat: plan.truth_grid_repeat,
+            repeat: plan.truth_repeat,
+        },
+    };
+    let bar = ProgressBar::new(0);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:30} run {pos}/{len} {msg} [{elapsed}, eta {eta}]")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    if !std::io::stderr().is_terminal() {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let report = |event: &Progress| match event {
+        Progress::Truth { scenario } => bar.println(format!("computing the truth of {scenario}")),
+        Progress::Planned { total, finished } => {
+            bar.set_length(*total as u64);
+            bar.set_position(*finished as u64);
+            eprintln!("{total} runs, {finished} finished before: skipping those");
+        }
+        Progress::Run { label, skipped } if !skipped => {
+            bar.inc(1);
+            bar.set_message(label.clone());
+            if bar.is_hidden() {
+                eprintln!("finished {label}");
+            }
+        }
+        Progress::Run { .. } => {}
+    };
+    let outcome = study::run(&scenarios, &settings, &plan.out, shard, &report)?;
+    bar.finish_and_clear();
+    eprintln!(
+        "{} runs ({} run now), tables in {}",
+        outcome.tables.runs.len(),
+        outcome.ran,
+        outcome.dir.display()
+    );
+    Ok(())
+}
+
 fn main() -> anyhow::Result<()> {
     let long = vbo::build_info::long_version();
     let matches = Cli::command().long_version(long).get_matches();
@@ -498,5 +600,16 @@ fn main() -> anyhow::Result<()> {
         Command::Observe(args) => observe(args),
         Command::Eval(args) => eval(args),
         Command::Grid(args) => grid(args),
+        Command::Study(args) if args.merge => {
+            let outcome = vbo::study::merge(&args.plan.out)?;
+            eprintln!(
+                "merged {} runs into {}",
+                outcome.tables.runs.len(),
+                outcome.dir.display()
+            );
+            Ok(())
+        }
+        Command::Study(args) => study(args.plan, None),
+        Command::Batch(args) => study(args.plan, Some(args.shard)),
     }
 }

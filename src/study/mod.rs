@@ -1,0 +1,555 @@
+//! The comparison study (`vbo study`, `vbo batch`): VBO vs standard BO vs
+//! random search over many seeds, scored against the objectives' truth.
+//!
+//! Every (scenario, method, seed) is one run of [`crate::experiment::run`]
+//! in its own folder `DIR/runs/<scenario>/<method>/seed<k>/` (its journal,
+//! model and selections), plus the run's scored rows. A run's `run.csv` is
+//! written last, so its presence marks the run finished: a rerun skips it,
+//! and resumes an unfinished one from its journal. Runs execute in parallel
+//! on rayon's threads (each trial builds its own ODE world, see
+//! [`crate::sim`]); every run is seeded, so the result does not depend on the
+//! thread count, the order or on interruptions.
+//!
+//! The methods, on the same scenario and the same trial budget N:
+//! - `vbo`: the scenario's phases with the VHGP;
+//! - `bo`: the same phases with the homoscedastic GP (standard BO, GP-EI);
+//! - `random`: N uniformly random policies, then a VHGP fitted to them at
+//!   the end and the same CB selection (eq. 19) as VBO. So `random` differs
+//!   from `vbo` only in how the trials were chosen, and isolates what the
+//!   acquisition buys.
+//!
+//! At the end each method selects one policy per κ ∈ [`KAPPAS`] by CB on its
+//! final model. Metrics (see [`report`]): the true risk mean + κ·std of that
+//! policy, its regret against the true best for that κ ([`truth`]), the
+//! model's errors in mean and std there, and the simple regret after every
+//! trial.
+//!
+//! Sharding: `vbo batch --shard k/n` runs every n-th run starting at the
+//! k-th (in the canonical order) and writes its tables to
+//! `DIR/shard-k-of-n/`; `vbo study --merge DIR` checks that all n shards
+//! are there, concatenates and sorts their rows, and writes the same
+//! `DIR/summary.csv` an unsharded study writes.
+
+pub mod report;
+pub mod truth;
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::experiment::{self, ExperimentError, RunOptions};
+use crate::journal::{self, Layout};
+use crate::scenario::{Phase, Scenario, Selection, SurrogateKind};
+use report::{ConvergenceRecord, RunRecord, SelectionRecord, Tables};
+use truth::{Oracle, TruthSettings};
+
+/// The risk attitudes every run is scored at: neutral, two risk-averse, one
+/// risk-seeking.
+pub const KAPPAS: [f64; 4] = [0.0, 1.5, 2.0, -1.5];
+
+/// Why a study could not run or merge.
+#[derive(Debug, thiserror::Error)]
+pub enum StudyError {
+    #[error("unknown method {0:?} (known: vbo, bo, random)")]
+    UnknownMethod(String),
+    #[error("--seeds {text:?}: {reason}")]
+    Seeds { text: String, reason: String },
+    #[error("--shard {text:?}: {reason}")]
+    Shard { text: String, reason: String },
+    #[error("nothing to run: {0}")]
+    Empty(String),
+    #[error("two scenarios are named {0:?}; a study keys its runs by scenario name")]
+    DuplicateScenario(String),
+    #[error("the truth of {scenario}: {reason}")]
+    Truth { scenario: String, reason: String },
+    #[error("run {run}: {source}")]
+    Run {
+        run: String,
+        #[source]
+        source: Box<ExperimentError>,
+    },
+    #[error("run {run}: {reason}")]
+    Score { run: String, reason: String },
+    #[error("{path}: {source}")]
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("{path}: {message}")]
+    Csv { path: String, message: String },
+    #[error("merging {dir}: {message}")]
+    Merge { dir: String, message: String },
+}
+
+/// How a run chooses its trials and fits its model.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    Vbo,
+    Bo,
+    Random,
+}
+
+impl Method {
+    /// Every method, in the canonical order.
+    pub const ALL: [Method; 3] = [Method::Vbo, Method::Bo, Method::Random];
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            Method::Vbo => "vbo",
+            Method::Bo => "bo",
+            Method::Random => "random",
+        }
+    }
+
+    /// The scenario this method runs: same box, budget and acquisition
+    /// settings, the study's κ values, and the method's surrogate and phases.
+    pub fn variant(&self, scenario: &Scenario) -> Scenario {
+        let mut s = scenario.clone();
+        s.kappas = KAPPAS.to_vec();
+        match self {
+            Method::Vbo => s.surrogate.kind = SurrogateKind::Vhgp,
+            Method::Bo => s.surrogate.kind = SurrogateKind::Gp,
+            Method::Random => {
+                s.surrogate.kind = SurrogateKind::Vhgp;
+                s.phases = vec![Phase {
+                    selection: Selection::Random,
+                    count: scenario.trials(),
+                }];
+            }
+        }
+        s
+    }
+}
+
+impl std::str::FromStr for Method {
+    type Err = StudyError;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Method::ALL
+            .into_iter()
+            .find(|m| m.name() == s.trim())
+            .ok_or_else(|| StudyError::UnknownMethod(s.to_owned()))
+    }
+}
+
+/// Parses `a..b` (inclusive), `a` or a comma-separated list of those.
+pub fn parse_seeds(text: &str) -> Result<Vec<u64>, StudyError> {
+    let bad = |reason: String| StudyError::Seeds {
+        text: text.to_owned(),
+        reason,
+    };
+    let number = |s: &str| {
+        s.trim()
+            .parse::<u64>()
+            .map_err(|_| bad(format!("{s:?} is not a seed (a non-negative integer)")))
+    };
+    let mut seeds = Vec::new();
+    for part in text.split(',') {
+        match part.split_once("..") {
+            Some((a, b)) => {
+                let (a, b) = (number(a)?, number(b.trim_start_matches('='))?);
+                if a > b {
+                    return Err(bad(format!("the range {part:?} is empty")));
+                }
+                seeds.extend(a..=b);
+            }
+            None => seeds.push(number(part)?),
+        }
+    }
+    seeds.sort_unstable();
+    seeds.dedup();
+    Ok(seeds)
+}
+
+/// One slice of a study: the `index`-th (1-based) of `count`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    pub index: usize,
+    pub count: usize,
+}
+
+impl Shard {
+    /// The folder of this shard's tables inside the study folder.
+    pub fn folder(&self) -> String {
+        format!("shard-{}-of-{}", self.index, self.count)
+    }
+}
+
+impl std::str::FromStr for Shard {
+    type Err = StudyError;
+
+    /// `k/n` with 1 ≤ k ≤ n.
+    fn from_str(text: &str) -> Result<Self, Self::Err> {
+        let bad = |reason: &str| StudyError::Shard {
+            text: text.to_owned(),
+            reason: reason.to_owned(),
+        };
+        let (k, n) = text
+            .split_once('/')
+            .ok_or_else(|| bad("expected k/n, e.g. 2/3"))?;
+        let k: usize = k.trim().parse().map_err(|_| bad("k is not a number"))?;
+        let n: usize = n.trim().parse().map_err(|_| bad("n is not a number"))?;
+        if n == 0 || k == 0 || k > n {
+            return Err(bad("need 1 ≤ k ≤ n"));
+        }
+        Ok(Shard { index: k, count: n })
+    }
+}
+
+/// What to run.
+#[derive(Debug, Clone)]
+pub struct Settings {
+    pub seeds: Vec<u64>,
+    pub methods: Vec<Method>,
+    pub truth: TruthSettings,
+}
+
+/// One (scenario, method, seed).
+#[derive(Debug, Clone, Copy)]
+pub struct Job<'a> {
+    pub scenario: &'a Scenario,
+    pub method: Method,
+    pub seed: u64,
+}
+
+impl Job<'_> {
+    /// `scenario/method/seedK`, also the run's folder below `DIR/runs`.
+    pub fn label(&self) -> String {
+        format!("{}/{}/seed{}", self.scenario.name, self.method.name(), self.seed)
+    }
+}
+
+/// Every run of the study in the canonical order (scenario name, method,
+/// seed), or only those of `shard`.
+pub fn plan<'a>(
+    scenarios: &'a [Scenario],
+    settings: &Settings,
+    shard: Option<Shard>,
+) -> Result<Vec<Job<'a>>, StudyError> {
+    let mut sorted: Vec<&Scenario> = scenarios.iter().collect();
+    sorted.sort_by(|a, b| a.name.cmp(&b.name));
+    if let Some(w) = sorted.windows(2).find(|w| w[0].name == w[1].name) {
+        return Err(StudyError::DuplicateScenario(w[0].name.clone()));
+    }
+    let mut methods = settings.methods.clone();
+    methods.sort_unstable();
+    methods.dedup();
+    let jobs: Vec<Job> = sorted
+        .iter()
+        .flat_map(|&scenario| {
+            methods.iter().flat_map(move |&method| {
+                settings.seeds.iter().map(move |&seed| Job {
+                    scenario,
+                    method,
+                    seed,
+                })
+            })
+        })
+        .collect();
+    if jobs.is_empty() {
+        return Err(StudyError::Empty(
+            "give at least one scenario, method and seed".to_owned(),
+        ));
+    }
+    Ok(match shard {
+        None => jobs,
+        Some(s) => jobs
+            .into_iter()
+            .enumerate()
+            .filter(|(i, _)| i % s.count == s.index - 1)
+            .map(|(_, j)| j)
+            .collect(),
+    })
+}
+
+/// What a study reports as it goes.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Progress {
+    /// The truth of a scenario is being computed.
+    Truth { scenario: String },
+    /// `total` runs planned, `finished` of them done by an earlier call.
+    Planned { total: usize, finished: usize },
+    /// A run finished (`skipped`: by an earlier call).
+    Run { label: String, skipped: bool },
+}
+
+/// What a study (or a shard, or a merge) wrote.
+#[derive(Debug, Clone)]
+pub struct Outcome {
+    /// The folder of the tables.
+    pub dir: PathBuf,
+    pub tables: Tables,
+    /// Runs done by this call (not skipped).
+    pub ran: usize,
+}
+
+/// Runs a whole study (`shard = None`: tables and `summary.csv` in `out`)
+/// or one shard of it (tables in `out/shard-k-of-n`).
+pub fn run(
+    scenarios: &[Scenario],
+    settings: &Settings,
+    out: &Path,
+    shard: Option<Shard>,
+    progress: &(dyn Fn(&Progress) + Sync),
+) -> Result<Outcome, StudyError> {
+    let jobs = plan(scenarios, settings, shard)?;
+    let dir = match shard {
+        Some(s) => out.join(s.folder()),
+        None => out.to_path_buf(),
+    };
+    let mut oracles: Vec<(&str, Oracle)> = Vec::new();
+    for job in &jobs {
+        if oracles.iter().all(|(name, _)| *name != job.scenario.name) {
+            progress(&Progress::Truth {
+                scenario: job.scenario.name.clone(),
+            });
+            let oracle = Oracle::new(job.scenario, &KAPPAS, &settings.truth, &dir.join("truth"))?;
+            oracles.push((&job.scenario.name, oracle));
+        }
+    }
+    let finished = jobs
+        .iter()
+        .filter(|j| run_dir(out, j).join("run.csv").exists())
+        .count();
+    progress(&Progress::Planned {
+        total: jobs.len(),
+        finished,
+    });
+    let results: Vec<(Tables, bool)> = jobs
+        .par_iter()
+        .map(|job| {
+            let oracle = oracles
+                .iter()
+                .find(|(name, _)| *name == job.scenario.name)
+                .map(|(_, o)| o)
+                .ok_or_else(|| StudyError::Score {
+                    run: job.label(),
+                    reason: "no truth was built for its scenario".to_owned(),
+                })?;
+            let result = run_job(job, oracle, &run_dir(out, job))?;
+            progress(&Progress::Run {
+                label: job.label(),
+                skipped: result.1,
+            });
+            Ok(result)
+        })
+        .collect::<Result<_, StudyError>>()?;
+    let ran = results.iter().filter(|(_, skipped)| !skipped).count();
+    let mut tables = Tables::default();
+    for (t, _) in results {
+        tables.extend(t);
+    }
+    write_tables(&dir, tables, shard.is_none()).map(|tables| Outcome { dir, tables, ran })
+}
+
+/// Combines the shards `out/shard-k-of-n` (all n of them) into `out`'s
+/// tables and summary.
+pub fn merge(out: &Path) -> Result<Outcome, StudyError> {
+    let bad = |message: String| StudyError::Merge {
+        dir: out.display().to_string(),
+        message,
+    };
+    let entries = std::fs::read_dir(out).map_err(|source| StudyError::Io {
+        path: out.display().to_string(),
+        source,
+    })?;
+    let mut shards: Vec<(Shard, PathBuf)> = Vec::new();
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let Some(rest) = name.strip_prefix("shard-") else {
+            continue;
+        };
+        let shard: Shard = rest.replacen("-of-", "/", 1).parse()?;
+        shards.push((shard, entry.path()));
+    }
+    let Some(count) = shards.first().map(|(s, _)| s.count) else {
+        return Err(bad(
+            "no shard-k-of-n folders (run `vbo batch --shard k/n` first)".to_owned(),
+        ));
+    };
+    if let Some((s, _)) = shards.iter().find(|(s, _)| s.count != count) {
+        return Err(bad(format!(
+            "shards of different splits: {} and shard-?-of-{count}",
+            s.folder()
+        )));
+    }
+    let missing: Vec<String> = (1..=count)
+        .filter(|k| shards.iter().all(|(s, _)| s.index != *k))
+        .map(|k| format!("{k}/{count}"))
+        .collect();
+    if !missing.is_empty() {
+        return Err(bad(format!("missing shards {}", missing.join(", "))));
+    }
+    let mut tables = Tables::default();
+    for (_, path) in &shards {
+        tables.extend(Tables::read(path)?);
+    }
+    let mut keys: Vec<_> = tables
+        .runs
+        .iter()
+        .map(|r| (&r.scenario, r.method, r.seed))
+        .collect();
+    keys.sort();
+    if let Some(w) = keys.windows(2).find(|w| w[0] == w[1]) {
+        return Err(bad(format!(
+            "run {}/{}/seed{} appears in two shards",
+            w[0].0,
+            w[0].1.name(),
+            w[0].2
+        )));
+    }
+    write_tables(out, tables, true).map(|tables| Outcome {
+        dir: out.to_path_buf(),
+        tables,
+        ran: 0,
+    })
+}
+
+fn write_tables(dir: &Path, mut tables: Tables, summary: bool) -> Result<Tables, StudyError> {
+    std::fs::create_dir_all(dir).map_err(|source| StudyError::Io {
+        path: dir.display().to_string(),
+        source,
+    })?;
+    tables.sort();
+    tables.write(dir)?;
+    if summary {
+        let rows = report::summarize(&tables);
+        report::write_csv(&dir.join("summary.csv"), &rows)?;
+        let md = dir.join("summary.md");
+        experiment::write_atomically(&md, report::markdown(&rows, &tables.runs).as_bytes())
+            .map_err(|e| StudyError::Csv {
+                path: md.display().to_string(),
+                message: e.to_string(),
+            })?;
+    }
+    Ok(tables)
+}
+
+fn run_dir(out: &Path, job: &Job) -> PathBuf {
+    out.join("runs")
+        .join(&job.scenario.name)
+        .join(job.method.name())
+        .join(format!("seed{}", job.seed))
+}
+
+/// Runs (or resumes, or reads back) one run and scores it; `true` when it
+/// had finished before.
+fn run_job(job: &Job, oracle: &Oracle, dir: &Path) -> Result<(Tables, bool), StudyError> {
+    let done = dir.join("run.csv");
+    if done.exists() {
+        return Ok((
+            Tables {
+                runs: report::read_csv(&done)?,
+                metrics: report::read_csv(&dir.join("metrics.csv"))?,
+                convergence: report::read_csv(&dir.join("convergence.csv"))?,
+            },
+            true,
+        ));
+    }
+    let label = job.label();
+    let failed = |source: ExperimentError| StudyError::Run {
+        run: label.clone(),
+        source: Box::new(source),
+    };
+    let scored = |reason: String| StudyError::Score {
+        run: label.clone(),
+        reason,
+    };
+    let start = Instant::now();
+    let scenario = job.method.variant(job.scenario);
+    let options = RunOptions {
+        seed: job.seed,
+        out: dir.to_path_buf(),
+        resume: true,
+    };
+    let summary = experiment::run(&scenario, &options, &mut |_| {}).map_err(failed)?;
+    let objective = scenario
+        .objective
+        .build()
+        .map_err(|e| scored(e.to_string()))?;
+    let layout = Layout {
+        parameters: scenario.parameter_names(),
+        extras: objective.extra_columns(),
+    };
+    let rows = journal::read(&summary.evaluations, &layout)
+        .map_err(|e| scored(e.to_string()))?
+        .rows;
+    let scenario_name = job.scenario.name.clone();
+    let metrics = summary
+        .selections
+        .iter()
+        .map(|s| {
+            let best = oracle
+                .best()
+                .iter()
+                .find(|b| b.kappa == s.kappa)
+                .ok_or_else(|| scored(format!("no true best for κ = {}", s.kappa)))?;
+            let t = oracle.truth(&s.theta).map_err(&scored)?;
+            let true_risk = t.mean + s.kappa * t.std;
+            Ok(SelectionRecord {
+                scenario: scenario_name.clone(),
+                method: job.method,
+                seed: job.seed,
+                kappa: s.kappa,
+                theta: s
+                    .theta
+                    .iter()
+                    .map(|v| v.to_string())
+                    .collect::<Vec<_>>()
+                    .join(";"),
+                true_mean: t.mean,
+                true_std: t.std,
+                true_risk,
+                best_risk: best.risk,
+                regret: true_risk - best.risk,
+                pred_mean: s.mean,
+                pred_std: s.std,
+                mean_error: s.mean - t.mean,
+                std_error: s.std - t.std,
+            })
+        })
+        .collect::<Result<Vec<_>, StudyError>>()?;
+    let tried = rows
+        .iter()
+        .map(|r| oracle.truth(&r.theta))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(&scored)?;
+    let mut convergence = Vec::new();
+    for best in oracle.best() {
+        let mut least = f64::INFINITY;
+        for (i, t) in tried.iter().enumerate() {
+            least = least.min(t.mean + best.kappa * t.std);
+            convergence.push(ConvergenceRecord {
+                scenario: scenario_name.clone(),
+                method: job.method,
+                seed: job.seed,
+                kappa: best.kappa,
+                trial: i + 1,
+                simple_regret: least - best.risk,
+            });
+        }
+    }
+    let runs = vec![RunRecord {
+        scenario: scenario_name,
+        method: job.method,
+        seed: job.seed,
+        trials: summary.trials,
+        wall_seconds: start.elapsed().as_secs_f64(),
+    }];
+    report::write_csv(&dir.join("metrics.csv"), &metrics)?;
+    report::write_csv(&dir.join("convergence.csv"), &convergence)?;
+    report::write_csv(&done, &runs)?;
+    Ok((
+        Tables {
+            runs,
+            metrics,
+            convergence,
+        },
+        false,
+    ))
+}

@@ -1,0 +1,286 @@
+//! The ground truth a study scores selections against: the true mean and
+//! std of the cost at any policy, and the true best risk-adjusted cost
+//! `mean + κ·std` for each κ.
+//!
+//! Two kinds of truth:
+//! - *analytic* (the synthetic objectives, [`Objective::truth`]): the best
+//!   policy per κ is found by a dense search (about 10⁶ points on a regular
+//!   grid over the scenario's box) refined by a compass search, independent
+//!   of every model and acquisition in the crate;
+//! - *sampled* (the pendulum, which has no closed form): the best per κ is
+//!   the best cell of a `vbo grid` file (K^D cells × R episodes, resumable,
+//!   cached in the study folder), and the truth at a policy is the sample
+//!   mean and std of `repeat` fresh episodes. Every such evaluation uses the
+//!   same episode streams (common random numbers), so two methods' policies
+//!   are compared on the same draws of τ_max. A selection off the grid can
+//!   beat the best cell, so a sampled regret can be slightly negative.
+
+use std::path::Path;
+
+use crate::grid;
+use crate::objective::{Objective, Truth};
+use crate::scenario::Scenario;
+
+use super::StudyError;
+
+/// The seed of every sampled truth (grid cells and fresh episodes); far from
+/// the small seeds studies use for their runs.
+pub const TRUTH_SEED: u64 = 0x7275_7468;
+
+/// How a sampled truth is estimated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TruthSettings {
+    /// Grid points per parameter of the reference grid (K).
+    pub resolution: usize,
+    /// Episodes per reference grid cell (R).
+    pub grid_repeat: usize,
+    /// Episodes per evaluated policy.
+    pub repeat: usize,
+}
+
+impl Default for TruthSettings {
+    /// The paper's Fig. 2 grid (20 × 20 × 100) and 100 episodes per policy.
+    fn default() -> Self {
+        Self {
+            resolution: 20,
+            grid_repeat: 100,
+            repeat: 100,
+        }
+    }
+}
+
+/// The true best risk-adjusted cost for one κ.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Best {
+    pub kappa: f64,
+    pub theta: Vec<f64>,
+    /// min over the box of mean + κ·std.
+    pub risk: f64,
+}
+
+enum Source {
+    Analytic,
+    Sampled { repeat: usize },
+}
+
+/// The truth of one scenario's objective.
+pub struct Oracle {
+    objective: Box<dyn Objective>,
+    source: Source,
+    best: Vec<Best>,
+}
+
+/// Points per axis of the dense search: about 10⁶ points in all.
+const DENSE_BUDGET: f64 = 1e6;
+
+impl Oracle {
+    /// Builds the truth for `scenario` and finds the best policy for each of
+    /// `kappas`; a sampled truth caches its reference grid in `dir`.
+    pub fn new(
+        scenario: &Scenario,
+        kappas: &[f64],
+        settings: &TruthSettings,
+        dir: &Path,
+    ) -> Result<Self, StudyError> {
+        let failed = |reason: String| StudyError::Truth {
+            scenario: scenario.name.clone(),
+            reason,
+        };
+        let objective = scenario
+            .objective
+            .build()
+            .map_err(|e| failed(e.to_string()))?;
+        let centre: Vec<f64> = scenario
+            .bounds()
+            .iter()
+            .map(|(lo, hi)| 0.5 * (lo + hi))
+            .collect();
+        if objective.truth(&centre).is_some() {
+            let best = kappas
+                .iter()
+                .map(|&k| dense_best(scenario, objective.as_ref(), k))
+                .collect::<Result<_, _>>()
+                .map_err(failed)?;
+            return Ok(Self {
+                objective,
+                source: Source::Analytic,
+                best,
+            });
+        }
+        if objective.domain().is_empty() {
+            return Err(failed(format!(
+                "the {} objective has no truth to score against (its trials are run by hand)",
+                objective.name()
+            )));
+        }
+        if settings.repeat < 2 {
+            return Err(failed(format!(
+                "--truth-repeat must be at least 2, got {}",
+                settings.repeat
+            )));
+        }
+        std::fs::create_dir_all(dir).map_err(|source| StudyError::Io {
+            path: dir.display().to_string(),
+            source,
+        })?;
+        let file = dir.join(format!(
+            "{}-grid-{}x{}.csv",
+            scenario.name, settings.resolution, settings.grid_repeat
+        ));
+        grid::run(
+            scenario,
+            settings.resolution,
+            settings.grid_repeat,
+            TRUTH_SEED,
+            &file,
+            &mut |_, _| {},
+        )
+        .map_err(|e| failed(e.to_string()))?;
+        let cells = read_grid(&file, scenario.parameters.len()).map_err(failed)?;
+        let best = kappas
+            .iter()
+            .map(|&kappa| {
+                cells
+                    .iter()
+                    .map(|(theta, t)| (theta, t.mean + kappa * t.std))
+                    .min_by(|a, b| a.1.total_cmp(&b.1))
+                    .map(|(theta, risk)| Best {
+                        kappa,
+                        theta: theta.clone(),
+                        risk,
+                    })
+                    .ok_or_else(|| failed(format!("{} has no cells", file.display())))
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(Self {
+            objective,
+            source: Source::Sampled {
+                repeat: settings.repeat,
+            },
+            best,
+        })
+    }
+
+    /// The true mean and std of the cost at `theta`.
+    pub fn truth(&self, theta: &[f64]) -> Result<Truth, String> {
+        match self.source {
+            Source::Analytic => self
+                .objective
+                .truth(theta)
+                .ok_or_else(|| format!("no truth at {theta:?}")),
+            Source::Sampled { repeat } => {
+                let c = grid::cell(self.objective.as_ref(), theta, 0, repeat, TRUTH_SEED)
+                    .map_err(|e| e.to_string())?;
+                Ok(Truth {
+                    mean: c.mean,
+                    std: c.var.sqrt(),
+                })
+            }
+        }
+    }
+
+    /// The best policy for each κ, in the order given to [`Oracle::new`].
+    pub fn best(&self) -> &[Best] {
+        &self.best
+    }
+}
+
+/// The minimum of `mean + κ·std` over the scenario's box (and constraints):
+/// the best of a regular grid of about 10⁶ points, refined by a compass
+/// search that halves its steps until they are 10⁻¹² of the box.
+pub fn dense_best(
+    scenario: &Scenario,
+    objective: &dyn Objective,
+    kappa: f64,
+) -> Result<Best, String> {
+    let bounds = scenario.bounds();
+    let d = bounds.len();
+    let per_axis = (DENSE_BUDGET.powf(1.0 / d as f64).floor() as usize).max(2);
+    let risk = |theta: &[f64]| -> Option<f64> {
+        scenario.check_policy(theta).ok()?;
+        objective.truth(theta).map(|t| t.mean + kappa * t.std)
+    };
+    let total = per_axis.pow(d as u32);
+    let mut best: Option<(Vec<f64>, f64)> = None;
+    let mut theta = vec![0.0; d];
+    for index in 0..total {
+        let mut rest = index;
+        for (j, (lo, hi)) in bounds.iter().enumerate().rev() {
+            let i = rest % per_axis;
+            rest /= per_axis;
+            theta[j] = lo + (hi - lo) * i as f64 / (per_axis - 1) as f64;
+        }
+        if let Some(r) = risk(&theta) {
+            if best.as_ref().is_none_or(|(_, b)| r < *b) {
+                best = Some((theta.clone(), r));
+            }
+        }
+    }
+    let (mut theta, mut value) =
+        best.ok_or_else(|| "no policy of the dense grid is feasible".to_owned())?;
+    let mut steps: Vec<f64> = bounds
+        .iter()
+        .map(|(lo, hi)| (hi - lo) / (per_axis - 1) as f64)
+        .collect();
+    let finest: Vec<f64> = bounds.iter().map(|(lo, hi)| 1e-12 * (hi - lo)).collect();
+    while steps.iter().zip(&finest).any(|(s, f)| s > f) {
+        let mut moved = false;
+        for j in 0..d {
+            for sign in [-1.0, 1.0] {
+                let mut candidate = theta.clone();
+                candidate[j] = (theta[j] + sign * steps[j]).clamp(bounds[j].0, bounds[j].1);
+                if let Some(r) = risk(&candidate) {
+                    if r < value {
+                        theta = candidate;
+                        value = r;
+                        moved = true;
+                    }
+                }
+            }
+        }
+        if !moved {
+            steps.iter_mut().for_each(|s| *s *= 0.5);
+        }
+    }
+    Ok(Best {
+        kappa,
+        theta,
+        risk: value,
+    })
+}
+
+/// The policies, means and stds of a `vbo grid` file.
+fn read_grid(path: &Path, d: usize) -> Result<Vec<(Vec<f64>, Truth)>, String> {
+    let context = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
+    let mut reader = csv::Reader::from_path(path).map_err(|e| context(&e))?;
+    let headers = reader.headers().map_err(|e| context(&e))?.clone();
+    let column = |name: &str| {
+        headers
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| context(&format!("no `{name}` column")))
+    };
+    let (mean, std) = (column("mean")?, column("std")?);
+    let number = |record: &csv::StringRecord, i: usize| -> Result<f64, String> {
+        record
+            .get(i)
+            .and_then(|v| v.parse().ok())
+            .ok_or_else(|| context(&format!("column {i} of {record:?} is not a number")))
+    };
+    reader
+        .records()
+        .map(|record| {
+            let record = record.map_err(|e| context(&e))?;
+            let theta = (0..d)
+                .map(|i| number(&record, i))
+                .collect::<Result<_, _>>()?;
+            Ok((
+                theta,
+                Truth {
+                    mean: number(&record, mean)?,
+                    std: number(&record, std)?,
+                },
+            ))
+        })
+        .collect()
+}
