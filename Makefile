@@ -10,8 +10,15 @@ all:
 test:
 	$(CARGO) test --workspace
 
+# Every criterion bench with short windows (the machine is shared), then the
+# medians as a table in results/bench.md.
+BENCHES := optim surrogates acquisition pendulum bo_iteration
+BENCH_ARGS ?= --warm-up-time 1 --measurement-time 3
+
 bench:
-	$(CARGO) bench --bench optim
+	for b in $(BENCHES); do $(CARGO) bench --bench $$b -- $(BENCH_ARGS) || exit 1; done
+	mkdir -p results
+	$(CARGO) run --release --example bench_table -- results/bench.md
 
 check:
 	$(CARGO) fmt --all --check

@@ -1,12 +1,16 @@
-//! Surrogate speed: the VHGP bound F (eq. 7) with its gradient at N = 20,
-//! 45, 100 (D = 3), and a full VHGP fit (10 random restarts plus the GP
-//! start) at N = 45, D = 3 on Hartmann-3 with input-dependent noise.
+//! Surrogate speed: the squared-exponential kernel matrix (eq. 2) at N = 20,
+//! 45, 100 (D = 3); the VHGP bound F (eq. 7) with its gradient at the same
+//! sizes; a full VHGP fit (10 random restarts plus the GP start) and a full
+//! homoscedastic GP fit (10 restarts) at N = 45, D = 3 on Hartmann-3 with
+//! input-dependent noise.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 use vbo::fit::{FitSettings, BASE_JITTER};
+use vbo::gp::Gp;
+use vbo::kernel::SquaredExponential;
 use vbo::vhgp::{self, Layout, Vhgp};
 
 /// Hartmann-3 (to be minimized, range about [−3.86, 0]) on [0, 1]³.
@@ -50,6 +54,16 @@ fn data(n: usize, seed: u64) -> (Vec<Vec<f64>>, Vec<f64>) {
 }
 
 fn benches(c: &mut Criterion) {
+    let kernel = SquaredExponential::new(1.0, vec![0.3, 0.3, 0.3]).expect("valid kernel");
+    let mut gram = c.benchmark_group("kernel_matrix_d3");
+    for n in [20, 45, 100] {
+        let (x, _) = data(n, 1);
+        gram.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
+            b.iter(|| kernel.gram(&x))
+        });
+    }
+    gram.finish();
+
     let mut group = c.benchmark_group("vhgp_bound_and_gradient_d3");
     for n in [20, 45, 100] {
         let (x, y) = data(n, 1);
@@ -73,6 +87,16 @@ fn benches(c: &mut Criterion) {
         })
     });
     fit.finish();
+
+    let mut gp = c.benchmark_group("gp_fit");
+    gp.sample_size(10);
+    gp.bench_function("n45_d3_hartmann3_10_restarts", |b| {
+        b.iter(|| {
+            let mut rng = ChaCha8Rng::seed_from_u64(3);
+            Gp::fit(&x, &y, &FitSettings::default(), &mut rng).expect("fits")
+        })
+    });
+    gp.finish();
 }
 
 criterion_group!(surrogates, benches);

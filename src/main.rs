@@ -561,6 +561,9 @@ fn study(plan: PlanArgs, shard: Option<vbo::study::Shard>) -> anyhow::Result<()>
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
     let report = |event: &Progress| match event {
+        Progress::Truth { scenario } if bar.is_hidden() => {
+            eprintln!("computing the truth of {scenario}")
+        }
         Progress::Truth { scenario } => bar.println(format!("computing the truth of {scenario}")),
         Progress::Planned { total, finished } => {
             bar.set_length(*total as u64);

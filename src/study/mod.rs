@@ -84,9 +84,7 @@ pub enum StudyError {
 }
 
 /// How a run chooses its trials and fits its model.
-#[derive(
-    Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize,
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Method {
     Vbo,
@@ -220,7 +218,12 @@ pub struct Job<'a> {
 impl Job<'_> {
     /// `scenario/method/seedK`, also the run's folder below `DIR/runs`.
     pub fn label(&self) -> String {
-        format!("{}/{}/seed{}", self.scenario.name, self.method.name(), self.seed)
+        format!(
+            "{}/{}/seed{}",
+            self.scenario.name,
+            self.method.name(),
+            self.seed
+        )
     }
 }
 

@@ -243,9 +243,10 @@ pub fn summarize(tables: &Tables) -> Vec<SummaryRecord> {
         .map(|((scenario, method, rank), rows)| {
             let regrets: Vec<f64> = rows.iter().map(|r| r.regret).collect();
             let (regret_mean, regret_lo, regret_hi) = bootstrap_mean(&regrets);
-            let final_simple_regret = mean(rows.iter().filter_map(|r| {
-                last.get(&(scenario.clone(), method, r.seed, rank)).copied()
-            }));
+            let final_simple_regret = mean(
+                rows.iter()
+                    .filter_map(|r| last.get(&(scenario.clone(), method, r.seed, rank)).copied()),
+            );
             SummaryRecord {
                 kappa: rows[0].kappa,
                 runs: rows.len(),
@@ -300,7 +301,7 @@ pub fn markdown(summary: &[SummaryRecord], runs: &[RunRecord]) -> String {
             );
             out.push_str(&format!(" {wall:.2} |\n"));
         }
-        out.push_str("\n| method | κ | |pred − true| mean | |pred − true| std | final simple regret |\n|---|---|---|---|---|\n");
+        out.push_str("\n| method | κ | mean abs error of predicted mean | mean abs error of predicted std | final simple regret |\n|---|---|---|---|---|\n");
         for r in summary.iter().filter(|s| s.scenario == scenario) {
             out.push_str(&format!(
                 "| {} | {} | {:.4} | {:.4} | {:.4} |\n",

@@ -1,0 +1,276 @@
+//! The comparison study: its truth against published minima and an
+//! independent brute-force scan, sharded runs merged against one unsharded
+//! run (byte for byte), and a killed study finishing only the remaining runs.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use vbo::objective::{Branin, Hartmann3, Objective, TwoMinima};
+use vbo::scenario::Scenario;
+use vbo::study::report::{read_csv, ConvergenceRecord, SelectionRecord};
+use vbo::study::truth::{dense_best, TruthSettings};
+use vbo::study::{self, Method, Settings, Shard, KAPPAS};
+
+fn scenario_file(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scenarios")
+        .join(name)
+}
+
+/// A scenario file with fewer trials (`random` then `ei`), renamed.
+fn small(file: &str, name: &str, random: usize, ei: usize) -> String {
+    let text = std::fs::read_to_string(scenario_file(file)).expect("scenario reads");
+    let mut out = String::new();
+    let mut phase = 0;
+    let mut renamed = false;
+    for line in text.lines() {
+        if line.starts_with("name = ") && !renamed {
+            renamed = true;
+            out.push_str(&format!("name = \"{name}\"\n"));
+            continue;
+        }
+        if line.starts_with("count = ") {
+            phase += 1;
+            out.push_str(&format!(
+                "count = {}\n",
+                if phase == 1 { random } else { ei }
+            ));
+            continue;
+        }
+        out.push_str(line);
+        out.push('\n');
+    }
+    out
+}
+
+fn parse(text: &str) -> Scenario {
+    Scenario::parse(text, "test").expect("scenario parses")
+}
+
+/// Three small scenarios: Fig. 1, Branin and the pendulum (with a 3×3×4
+/// reference grid and 8 episodes per evaluated policy).
+fn small_scenarios() -> Vec<Scenario> {
+    vec![
+        parse(&small("fig1-synthetic-vbo.toml", "fig1-small", 6, 4)),
+        parse(&small("branin-vbo.toml", "branin-small", 6, 3)),
+        parse(&small("fig3-pendulum-vbo.toml", "pendulum-small", 5, 2)),
+    ]
+}
+
+fn settings(seeds: std::ops::RangeInclusive<u64>) -> Settings {
+    Settings {
+        seeds: seeds.collect(),
+        methods: Method::ALL.to_vec(),
+        truth: TruthSettings {
+            resolution: 3,
+            grid_repeat: 4,
+            repeat: 8,
+        },
+    }
+}
+
+#[test]
+fn the_dense_truth_finds_the_published_minima() {
+    let cases: [(&str, Box<dyn Objective>, f64, f64); 3] = [
+        ("fig1-synthetic-vbo.toml", Box::new(TwoMinima), 0.5, 1e-12),
+        ("branin-vbo.toml", Box::new(Branin), 0.397_887, 1e-6),
+        ("hartmann3-vbo.toml", Box::new(Hartmann3), -3.862_78, 1e-5),
+    ];
+    for (file, objective, published, tol) in cases {
+        let scenario = Scenario::load(&scenario_file(file)).expect("loads");
+        let best = dense_best(&scenario, objective.as_ref(), 0.0).expect("dense search");
+        eprintln!(
+            "{file}: κ = 0 best {:.8} at {:?} (published {published})",
+            best.risk, best.theta
+        );
+        assert!(
+            (best.risk - published).abs() < tol,
+            "{file}: {} vs {published}",
+            best.risk
+        );
+    }
+
+    // κ ≠ 0 against a plain scan of 10⁷ points on the 1-D cost, and against
+    // a 1500² scan of Branin (no refinement in either).
+    let fig1 = Scenario::load(&scenario_file("fig1-synthetic-vbo.toml")).expect("loads");
+    let branin = Scenario::load(&scenario_file("branin-vbo.toml")).expect("loads");
+    for kappa in KAPPAS {
+        let risk1 = |x: f64| {
+            let t = TwoMinima.truth(&[x]).expect("truth");
+            t.mean + kappa * t.std
+        };
+        let n = 10_000_000;
+        let scan = (0..=n)
+            .map(|i| risk1(i as f64 / n as f64))
+            .fold(f64::INFINITY, f64::min);
+        let best = dense_best(&fig1, &TwoMinima, kappa).expect("dense");
+        eprintln!(
+            "two_minima κ = {kappa}: dense {:.10}, scan {scan:.10}",
+            best.risk
+        );
+        assert!(best.risk <= scan + 1e-12 && scan - best.risk < 1e-9);
+
+        let risk2 = |x: &[f64]| {
+            let t = Branin.truth(x).expect("truth");
+            t.mean + kappa * t.std
+        };
+        let m = 1500;
+        let mut scan = f64::INFINITY;
+        for i in 0..=m {
+            for j in 0..=m {
+                let x = [
+                    -5.0 + 15.0 * i as f64 / m as f64,
+                    15.0 * j as f64 / m as f64,
+                ];
+                scan = scan.min(risk2(&x));
+            }
+        }
+        let best = dense_best(&branin, &Branin, kappa).expect("dense");
+        eprintln!(
+            "branin κ = {kappa}: dense {:.8} at {:?}, scan {scan:.8}",
+            best.risk, best.theta
+        );
+        assert!(best.risk <= scan + 1e-12 && scan - best.risk < 1e-3);
+    }
+}
+
+fn read(dir: &Path, name: &str) -> Vec<u8> {
+    std::fs::read(dir.join(name)).unwrap_or_else(|e| panic!("{}/{name}: {e}", dir.display()))
+}
+
+#[test]
+fn shards_merged_equal_one_unsharded_study() {
+    let scenarios = small_scenarios();
+    let settings = settings(1..=3);
+    let root = tempfile::tempdir().expect("tempdir");
+    let whole = root.path().join("whole");
+    let started = Instant::now();
+    let outcome =
+        study::run(&scenarios, &settings, &whole, None, &|_| {}).expect("unsharded study");
+    eprintln!(
+        "unsharded: {} runs in {:.1} s",
+        outcome.ran,
+        started.elapsed().as_secs_f64()
+    );
+    assert_eq!(outcome.ran, 27);
+
+    let sharded = root.path().join("sharded");
+    let mut per_shard = Vec::new();
+    for k in 1..=3 {
+        let shard = Shard { index: k, count: 3 };
+        let o =
+            study::run(&scenarios, &settings, &sharded, Some(shard), &|_| {}).expect("shard runs");
+        per_shard.push(o.ran);
+    }
+    eprintln!("runs per shard: {per_shard:?}");
+    assert_eq!(per_shard, vec![9, 9, 9]);
+    study::merge(&sharded).expect("merge");
+    for table in ["summary.csv", "metrics.csv", "convergence.csv"] {
+        let (a, b) = (read(&whole, table), read(&sharded, table));
+        assert!(!a.is_empty());
+        assert!(
+            a == b,
+            "{table} differs between the sharded and the unsharded study"
+        );
+    }
+
+    // The metrics are scored against a truth independent of every model:
+    // on the analytic scenarios no selection beats the true best, and the
+    // simple regret never increases with the trials.
+    let metrics: Vec<SelectionRecord> = read_csv(&whole.join("metrics.csv")).expect("metrics");
+    assert_eq!(metrics.len(), 27 * KAPPAS.len());
+    let analytic = metrics.iter().filter(|m| m.scenario != "pendulum-small");
+    let least = analytic.map(|m| m.regret).fold(f64::INFINITY, f64::min);
+    eprintln!("least analytic regret {least:e}");
+    assert!(least > -1e-9);
+    let convergence: Vec<ConvergenceRecord> =
+        read_csv(&whole.join("convergence.csv")).expect("convergence");
+    for w in convergence.windows(2) {
+        let same_run = (&w[0].scenario, w[0].method, w[0].seed, w[0].kappa)
+            == (&w[1].scenario, w[1].method, w[1].seed, w[1].kappa);
+        if same_run {
+            assert_eq!(w[1].trial, w[0].trial + 1);
+            assert!(w[1].simple_regret <= w[0].simple_regret);
+        }
+    }
+
+    // A missing shard is refused by name.
+    std::fs::remove_dir_all(sharded.join("shard-2-of-3")).expect("remove a shard");
+    let err = study::merge(&sharded).expect_err("a shard is missing");
+    assert!(err.to_string().contains("missing shards 2/3"), "{err}");
+}
+
+fn finished_runs(out: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    let mut found = Vec::new();
+    let mut stack = vec![out.join("runs")];
+    while let Some(dir) = stack.pop() {
+        let Ok(entries) = std::fs::read_dir(&dir) else {
+            continue;
+        };
+        for e in entries.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if p.file_name().is_some_and(|n| n == "run.csv") {
+                found.push((p.clone(), std::fs::read(&p).expect("reads")));
+            }
+        }
+    }
+    found.sort();
+    found
+}
+
+#[test]
+fn a_killed_study_reruns_only_the_unfinished_runs() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let file = dir.path().join("fig1-small.toml");
+    std::fs::write(&file, small("fig1-synthetic-vbo.toml", "fig1-small", 6, 4)).expect("write");
+    let out = dir.path().join("study");
+    let args = |out: &Path| {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_vbo"));
+        c.arg("study")
+            .arg(&file)
+            .args(["--seeds", "1..8", "--out"])
+            .arg(out)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped());
+        c
+    };
+    let mut child = args(&out).spawn().expect("starts vbo study");
+    let deadline = Instant::now() + Duration::from_secs(50);
+    while finished_runs(&out).len() < 4 && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.kill().expect("kill");
+    child.wait().expect("wait");
+    let before = finished_runs(&out);
+    eprintln!("killed after {} of 24 runs", before.len());
+    assert!(before.len() >= 4 && before.len() < 24, "{}", before.len());
+
+    let rerun = args(&out).output().expect("reruns");
+    assert!(rerun.status.success());
+    let log = String::from_utf8_lossy(&rerun.stderr);
+    eprintln!("{log}");
+    assert!(
+        log.contains(&format!("24 runs, {} finished before", before.len())),
+        "{log}"
+    );
+    assert!(
+        log.contains(&format!("({} run now)", 24 - before.len())),
+        "{log}"
+    );
+    // A finished run is never redone: its run.csv (with its wall time) is
+    // untouched.
+    let after = finished_runs(&out);
+    assert_eq!(after.len(), 24);
+    for (path, bytes) in &before {
+        let now = after.iter().find(|(p, _)| p == path).expect("still there");
+        assert!(&now.1 == bytes, "{} was rewritten", path.display());
+    }
+    // And the study, interrupted or not, is the same study.
+    let uninterrupted = dir.path().join("uninterrupted");
+    let status = args(&uninterrupted).status().expect("runs");
+    assert!(status.success());
+    assert!(read(&out, "summary.csv") == read(&uninterrupted, "summary.csv"));
+}
