@@ -424,11 +424,12 @@ fn write_tables(dir: &Path, mut tables: Tables, summary: bool) -> Result<Tables,
         let rows = report::summarize(&tables);
         report::write_csv(&dir.join("summary.csv"), &rows)?;
         let md = dir.join("summary.md");
-        experiment::write_atomically(&md, report::markdown(&rows, &tables.runs).as_bytes())
-            .map_err(|e| StudyError::Csv {
+        experiment::write_atomically(&md, report::markdown(&rows, &tables).as_bytes()).map_err(
+            |e| StudyError::Csv {
                 path: md.display().to_string(),
                 message: e.to_string(),
-            })?;
+            },
+        )?;
     }
     Ok(tables)
 }

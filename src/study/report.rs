@@ -265,8 +265,26 @@ pub fn summarize(tables: &Tables) -> Vec<SummaryRecord> {
         .collect()
 }
 
-/// A Markdown report of a summary and the runs' wall times.
-pub fn markdown(summary: &[SummaryRecord], runs: &[RunRecord]) -> String {
+/// Per seed, VBO's regret minus `other`'s at κ (the seeds both ran).
+fn paired(metrics: &[SelectionRecord], scenario: &str, other: Method, kappa: f64) -> Vec<f64> {
+    let of = |method: Method| {
+        metrics
+            .iter()
+            .filter(move |m| m.scenario == scenario && m.method == method && m.kappa == kappa)
+    };
+    of(Method::Vbo)
+        .filter_map(|v| {
+            of(other)
+                .find(|o| o.seed == v.seed)
+                .map(|o| v.regret - o.regret)
+        })
+        .collect()
+}
+
+/// A Markdown report of a summary, the paired differences between the
+/// methods and the runs' wall times.
+pub fn markdown(summary: &[SummaryRecord], tables: &Tables) -> String {
+    let runs = &tables.runs;
     let mut out = String::new();
     let mut scenarios: Vec<&str> = summary.iter().map(|s| s.scenario.as_str()).collect();
     scenarios.dedup();
@@ -300,6 +318,33 @@ pub fn markdown(summary: &[SummaryRecord], runs: &[RunRecord]) -> String {
                     .map(|r| r.wall_seconds),
             );
             out.push_str(&format!(" {wall:.2} |\n"));
+        }
+        out.push_str("\nPaired by seed: VBO's regret minus the other method's (negative: VBO better), mean [95% bootstrap interval] and how many seeds VBO was better on.\n\n| versus |");
+        for k in KAPPAS {
+            out.push_str(&format!(" κ = {k} |"));
+        }
+        out.push_str("\n|---|");
+        out.push_str(&"---|".repeat(KAPPAS.len()));
+        out.push('\n');
+        for other in [Method::Bo, Method::Random] {
+            if !summary
+                .iter()
+                .any(|s| s.scenario == scenario && s.method == other)
+            {
+                continue;
+            }
+            out.push_str(&format!("| {} |", other.name()));
+            for k in KAPPAS {
+                let d = paired(&tables.metrics, scenario, other, k);
+                if d.is_empty() {
+                    out.push_str(" – |");
+                    continue;
+                }
+                let (m, lo, hi) = bootstrap_mean(&d);
+                let wins = d.iter().filter(|x| **x < 0.0).count();
+                out.push_str(&format!(" {m:.4} [{lo:.4}, {hi:.4}], {wins}/{} |", d.len()));
+            }
+            out.push('\n');
         }
         out.push_str("\n| method | κ | mean abs error of predicted mean | mean abs error of predicted std | final simple regret |\n|---|---|---|---|---|\n");
         for r in summary.iter().filter(|s| s.scenario == scenario) {
