@@ -25,6 +25,7 @@ pub mod prior;
 pub mod render;
 pub mod scenario;
 pub mod sim;
+pub mod study;
 pub mod surrogate;
 pub mod vhgp;
 
