@@ -195,6 +195,12 @@ fn shards_merged_equal_one_unsharded_study() {
         }
     }
 
+    // A rerun with another truth would mix two truths: refused.
+    let mut other = settings.clone();
+    other.truth.repeat = 9;
+    let err = study::run(&scenarios, &other, &whole, None, &|_| {}).expect_err("other truth");
+    assert!(err.to_string().contains("other truth settings"), "{err}");
+
     // A missing shard is refused by name.
     std::fs::remove_dir_all(sharded.join("shard-2-of-3")).expect("remove a shard");
     let err = study::merge(&sharded).expect_err("a shard is missing");

@@ -305,6 +305,7 @@ pub fn run(
         Some(s) => out.join(s.folder()),
         None => out.to_path_buf(),
     };
+    check_truth_settings(out, &settings.truth)?;
     let mut oracles: Vec<(&str, Oracle)> = Vec::new();
     for job in &jobs {
         if oracles.iter().all(|(name, _)| *name != job.scenario.name) {
@@ -411,6 +412,40 @@ pub fn merge(out: &Path) -> Result<Outcome, StudyError> {
         tables,
         ran: 0,
     })
+}
+
+/// Finished runs keep the scores of the truth they were scored with, so a
+/// study folder holds one truth setting: the first call records it in
+/// `DIR/truth-settings.txt`, later calls (and shards) must match it.
+fn check_truth_settings(out: &Path, truth: &TruthSettings) -> Result<(), StudyError> {
+    let path = out.join("truth-settings.txt");
+    let text = format!(
+        "resolution = {}\ngrid_repeat = {}\nrepeat = {}\n",
+        truth.resolution, truth.grid_repeat, truth.repeat
+    );
+    let io = |source| StudyError::Io {
+        path: path.display().to_string(),
+        source,
+    };
+    match std::fs::read_to_string(&path) {
+        Ok(existing) if existing == text => Ok(()),
+        Ok(existing) => Err(StudyError::Truth {
+            scenario: out.display().to_string(),
+            reason: format!(
+                "this study folder was scored with other truth settings ({}), not ({}); use another --out or the same --truth-* options",
+                existing.trim().replace('\n', ", "),
+                text.trim().replace('\n', ", ")
+            ),
+        }),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            std::fs::create_dir_all(out).map_err(io)?;
+            experiment::write_atomically(&path, text.as_bytes()).map_err(|e| StudyError::Csv {
+                path: path.display().to_string(),
+                message: e.to_string(),
+            })
+        }
+        Err(e) => Err(io(e)),
+    }
 }
 
 fn write_tables(dir: &Path, mut tables: Tables, summary: bool) -> Result<Tables, StudyError> {
