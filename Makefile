@@ -36,13 +36,13 @@ test:
 
 # Every criterion bench with short windows (the machine is shared), then the
 # medians as a table in results/bench.md.
-BENCHES := optim surrogates acquisition pendulum bo_iteration
+BENCHES := optim surrogates acquisition pendulum bo_iteration select_process ubot
 BENCH_ARGS ?= --warm-up-time 1 --measurement-time 3
 
 bench:
 	for b in $(BENCHES); do $(CARGO) bench --bench $$b -- $(BENCH_ARGS) || exit 1; done
 	mkdir -p results
-	$(CARGO) run --release --example bench_table -- results/bench.md
+	$(CARGO) bench --bench table -- results/bench.md
 
 check:
 	$(CARGO) fmt --all --check

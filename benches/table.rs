@@ -1,6 +1,6 @@
 //! Writes the medians of the last criterion run (`target/criterion/**/new/`)
-//! as a Markdown table: `cargo run --release --example bench_table -- OUT.md`
-//! (what `make bench` runs after the benches).
+//! as a Markdown table: `cargo bench --bench table -- OUT.md` (what `make
+//! bench` runs after the benches; a plain `main`, not a criterion bench).
 
 use std::path::{Path, PathBuf};
 
@@ -33,9 +33,12 @@ fn human(ns: f64) -> String {
 }
 
 fn main() -> anyhow::Result<()> {
+    // `cargo bench` adds its own `--bench` flag: the output is the first
+    // argument that is not a flag.
     let out = std::env::args()
-        .nth(1)
-        .context("usage: bench_table OUT.md")?;
+        .skip(1)
+        .find(|a| !a.starts_with("--"))
+        .context("usage: cargo bench --bench table -- OUT.md")?;
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/criterion");
     let mut found = Vec::new();
     estimates(&root, &mut found)?;
