@@ -109,6 +109,9 @@ impl Method {
     pub fn variant(&self, scenario: &Scenario) -> Scenario {
         let mut s = scenario.clone();
         s.kappas = KAPPAS.to_vec();
+        // The study scores selections against the truth; the scenario's
+        // own fresh trials of each selection would only cost time.
+        s.selection_trials = 0;
         match self {
             Method::Vbo => s.surrogate.kind = SurrogateKind::Vhgp,
             Method::Bo => s.surrogate.kind = SurrogateKind::Gp,
