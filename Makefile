@@ -23,7 +23,7 @@ FIG6_BASELINE ?= $(R)/fig6/baseline.csv
 
 SOURCES := $(shell find src sys -name '*.rs') Cargo.toml Cargo.lock build.rs
 
-.PHONY: all test bench check paper fig1 fig2 fig3 fig4 fig6 clean
+.PHONY: all test bench check check-ffi paper fig1 fig2 fig3 fig4 fig6 clean
 
 all: $(VBO)
 
@@ -128,3 +128,15 @@ $(R)/fig6/run/selection_trials.csv: scenarios/fig6-ubot.toml $(VBO)
 
 clean:
 	rm -rf $(R)
+
+# The NLopt and ODE wrappers' tests under valgrind memcheck: any invalid
+# access or definite leak fails (ODE's and the test harness's one-time
+# global allocations show as "still reachable", which is allowed).
+FFI_TESTS := optim sim_ode
+check-ffi:
+	$(CARGO) test --no-run $(addprefix --test ,$(FFI_TESTS)) -p vbo -p nlopt-sys -p ode-sys 2>&1 | tee target/ffi-build.log
+	for t in $$(grep -o 'target/debug/deps/[a-z_]*-[0-9a-f]*' target/ffi-build.log | sort -u); do \
+	    echo "valgrind $$t"; \
+	    valgrind --quiet --leak-check=full --errors-for-leak-kinds=definite --error-exitcode=9 \
+	        $$t --test-threads 1 || exit 1; \
+	done
