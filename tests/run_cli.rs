@@ -15,10 +15,16 @@ fn scenario(name: &str) -> PathBuf {
         .join(name)
 }
 
+/// `vbo run` of the Fig. 1 VBO scenario, which must succeed.
 fn run(out: &Path, seed: u64, resume: bool) -> std::process::Output {
+    run_file(&scenario("fig1-synthetic-vbo.toml"), out, seed, resume)
+}
+
+/// `vbo run` of any scenario file, which must succeed.
+fn run_file(toml: &Path, out: &Path, seed: u64, resume: bool) -> std::process::Output {
     let mut cmd = vbo();
     cmd.arg("run")
-        .arg(scenario("fig1-synthetic-vbo.toml"))
+        .arg(toml)
         .args(["--seed", &seed.to_string(), "--out"])
         .arg(out);
     if resume {
@@ -281,18 +287,7 @@ fn selections_respect_the_ordering_constraint() {
         );
     std::fs::write(&toml, text).expect("write");
     let out = dir.path().join("run");
-    let status = vbo()
-        .arg("run")
-        .arg(&toml)
-        .args(["--seed", "2", "--out"])
-        .arg(&out)
-        .output()
-        .expect("vbo run");
-    assert!(
-        status.status.success(),
-        "{}",
-        String::from_utf8_lossy(&status.stderr)
-    );
+    run_file(&toml, &out, 2, false);
     let check = |path: &Path, skip: usize| {
         for line in read(path).lines().skip(1) {
             let f: Vec<f64> = line
@@ -316,18 +311,7 @@ fn each_selection_gets_its_fresh_trials_when_asked() {
         .replace("kappas = [1.5, -1.5]", "kappas = [1.5, -1.5]\ntrials = 3");
     std::fs::write(&toml, text).expect("write");
     let out = dir.path().join("run");
-    let status = vbo()
-        .arg("run")
-        .arg(&toml)
-        .args(["--seed", "4", "--out"])
-        .arg(&out)
-        .output()
-        .expect("vbo run");
-    assert!(
-        status.status.success(),
-        "{}",
-        String::from_utf8_lossy(&status.stderr)
-    );
+    run_file(&toml, &out, 4, false);
     let csv = read(&out.join("selection_trials.csv"));
     let lines: Vec<&str> = csv.lines().collect();
     assert_eq!(lines[0], "kappa,trial,x,cost");
