@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 use crate::bo::{self, BoError, Optimizer, RiskSelection};
 use crate::journal::{Journal, JournalError, Layout, Row, RunLock};
 use crate::model::ModelError;
-use crate::objective::{Objective, ObjectiveError};
+use crate::objective::{checked_trial, Objective, ObjectiveError};
 use crate::scenario::Scenario;
 
 /// Why an experiment stopped.
@@ -35,6 +35,11 @@ pub enum ExperimentError {
     Io {
         path: String,
         source: std::io::Error,
+    },
+    #[error("{objective} trials record extra columns ({columns}); trials run by hand need an objective of kind \"external\"")]
+    NotByHand {
+        objective: &'static str,
+        columns: String,
     },
     #[error("{path}:{line}: {message}")]
     Resume {
@@ -92,20 +97,11 @@ pub fn run(
     options: &RunOptions,
     progress: &mut dyn FnMut(&Event),
 ) -> Result<Summary, ExperimentError> {
-    let objective = scenario
-        .objective
-        .build()
-        .map_err(|source| ExperimentError::Trial {
-            iteration: 0,
-            source,
-        })?;
+    let objective = build(scenario)?;
     std::fs::create_dir_all(&options.out).map_err(io(&options.out))?;
     let _lock = RunLock::acquire(&options.out)?;
     let evaluations = options.out.join("evaluations.csv");
-    let layout = Layout {
-        parameters: scenario.parameter_names(),
-        extras: objective.extra_columns(),
-    };
+    let layout = journal_layout(scenario, objective.as_ref());
     let mut optimizer = Optimizer::new(scenario.clone(), options.seed);
     let mut journal = if options.resume && evaluations.exists() {
         let (journal, contents) = Journal::resume(&evaluations, layout)?;
@@ -116,6 +112,17 @@ pub fn run(
             )));
         }
         replay(&mut optimizer, &contents.rows, &evaluations)?;
+        if contents.rows.len() > scenario.trials() {
+            return Err(ExperimentError::Resume {
+                path: evaluations.display().to_string(),
+                line: scenario.trials() + 2,
+                message: format!(
+                    "{} trials recorded but the scenario plans only {}",
+                    contents.rows.len(),
+                    scenario.trials()
+                ),
+            });
+        }
         progress(&Event::Resumed {
             done: contents.rows.len(),
         });
@@ -184,22 +191,11 @@ pub fn run_trial(
     theta: &[f64],
 ) -> Result<crate::objective::Trial, ExperimentError> {
     let mut rng = bo::stream(seed, index, bo::Stream::Trial);
-    let trial = objective
-        .evaluate(theta, &mut rng)
-        .map_err(|source| ExperimentError::Trial {
+    let trial =
+        checked_trial(objective, theta, &mut rng).map_err(|source| ExperimentError::Trial {
             iteration: index + 1,
             source,
         })?;
-    if !trial.cost.is_finite() {
-        return Err(ExperimentError::Trial {
-            iteration: index + 1,
-            source: ObjectiveError::NonFiniteCost {
-                objective: objective.name(),
-                theta: theta.to_vec(),
-                cost: trial.cost,
-            },
-        });
-    }
     Ok(trial)
 }
 
@@ -254,18 +250,78 @@ fn replay(optimizer: &mut Optimizer, rows: &[Row], path: &Path) -> Result<(), Ex
             .observe(&row.theta, row.cost)
             .map_err(|e| bad(format!("does not fit this scenario: {e}")))?;
     }
-    if rows.len() > optimizer.scenario().trials() {
-        return Err(ExperimentError::Resume {
-            path: path.display().to_string(),
-            line: optimizer.scenario().trials() + 2,
-            message: format!(
-                "{} trials recorded but the scenario plans only {}",
-                rows.len(),
-                optimizer.scenario().trials()
-            ),
+    Ok(())
+}
+
+/// The journal columns of a scenario: its parameters and its objective's
+/// extra columns.
+pub fn journal_layout(scenario: &Scenario, objective: &dyn Objective) -> Layout {
+    Layout {
+        parameters: scenario.parameter_names(),
+        extras: objective.extra_columns(),
+    }
+}
+
+/// The optimizer holding the trials recorded so far in a hand-kept journal
+/// (`vbo suggest`; the file may not exist yet), and the torn last line it
+/// ignored, if any. Hand trials may go past the scenario's plan.
+pub fn hand_trials(
+    scenario: &Scenario,
+    data: &Path,
+    seed: u64,
+) -> Result<(Optimizer, Option<String>), ExperimentError> {
+    let objective = build(scenario)?;
+    let mut optimizer = Optimizer::new(scenario.clone(), seed);
+    if !data.exists() {
+        return Ok((optimizer, None));
+    }
+    let contents = crate::journal::read(data, &journal_layout(scenario, objective.as_ref()))?;
+    replay(&mut optimizer, &contents.rows, data)?;
+    Ok((optimizer, contents.torn))
+}
+
+/// Records one trial run by hand (`vbo observe`): validated (box,
+/// constraints, finite cost) against the scenario and the trials before it,
+/// then appended and fsync'd. Returns its iteration number.
+pub fn record_hand_trial(
+    scenario: &Scenario,
+    data: &Path,
+    theta: &[f64],
+    cost: f64,
+) -> Result<usize, ExperimentError> {
+    let objective = build(scenario)?;
+    let layout = journal_layout(scenario, objective.as_ref());
+    if !layout.extras.is_empty() {
+        return Err(ExperimentError::NotByHand {
+            objective: objective.name(),
+            columns: layout.extras.join(", "),
         });
     }
-    Ok(())
+    let (mut optimizer, _) = hand_trials(scenario, data, 0)?;
+    optimizer.observe(theta, cost)?;
+    let mut journal = if data.exists() {
+        Journal::resume(data, layout)?.0
+    } else {
+        Journal::create(data, layout)?
+    };
+    journal.append(&Row {
+        iteration: optimizer.trials(),
+        phase: "manual".to_owned(),
+        theta: theta.to_vec(),
+        cost,
+        extras: Vec::new(),
+    })?;
+    Ok(optimizer.trials())
+}
+
+fn build(scenario: &Scenario) -> Result<Box<dyn Objective>, ExperimentError> {
+    scenario
+        .objective
+        .build()
+        .map_err(|source| ExperimentError::Trial {
+            iteration: 0,
+            source,
+        })
 }
 
 /// `selections.csv`: `kappa`, the parameters, `mean`, `std`.

@@ -15,7 +15,7 @@ use std::path::Path;
 use rayon::prelude::*;
 
 use crate::bo::{stream, Stream};
-use crate::objective::{Objective, ObjectiveError};
+use crate::objective::{checked_trial, Objective, ObjectiveError};
 use crate::scenario::Scenario;
 
 /// Why a grid could not be computed.
@@ -99,7 +99,7 @@ pub fn cell(
         .into_par_iter()
         .map(|r| {
             let mut rng = stream(seed, index * repeat + r, Stream::Trial);
-            objective.evaluate(theta, &mut rng)
+            checked_trial(objective, theta, &mut rng)
         })
         .collect::<Result<_, _>>()
         .map_err(|source| GridError::Trial {

@@ -8,10 +8,9 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::io::{IsTerminal, Write};
-use vbo::bo::{self, Optimizer};
+use vbo::bo;
 use vbo::experiment::{self, Event, RunOptions};
 use vbo::fit::FitSettings;
-use vbo::journal::{self, Journal, Layout, Row};
 use vbo::model::{self, Model, SurrogateKind};
 use vbo::objective::Objective;
 use vbo::prior::Priors;
@@ -568,38 +567,15 @@ fn select(args: SelectArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The journal layout of a scenario, and the optimizer replaying `data`.
-fn replay(
-    scenario: &Scenario,
-    data: &std::path::Path,
-    seed: u64,
-) -> anyhow::Result<(Layout, Optimizer)> {
-    let objective = scenario.objective.build()?;
-    let layout = Layout {
-        parameters: scenario.parameter_names(),
-        extras: objective.extra_columns(),
-    };
-    let mut optimizer = Optimizer::new(scenario.clone(), seed);
-    if data.exists() {
-        let contents = journal::read(data, &layout)?;
-        if let Some(torn) = contents.torn {
-            eprintln!(
-                "warning: {}: ignoring an incomplete last line {torn:?}",
-                data.display()
-            );
-        }
-        for row in &contents.rows {
-            optimizer
-                .observe(&row.theta, row.cost)
-                .with_context(|| format!("{}: row {}", data.display(), row.iteration))?;
-        }
-    }
-    Ok((layout, optimizer))
-}
-
 fn suggest(args: SuggestArgs) -> anyhow::Result<()> {
     let scenario = Scenario::load(&args.scenario)?;
-    let (_, optimizer) = replay(&scenario, &args.data, args.seed)?;
+    let (optimizer, torn) = experiment::hand_trials(&scenario, &args.data, args.seed)?;
+    if let Some(torn) = torn {
+        eprintln!(
+            "warning: {}: ignoring an incomplete last line {torn:?}",
+            args.data.display()
+        );
+    }
     let next = optimizer.suggest()?;
     let theta: Vec<String> = next.theta.iter().map(|v| v.to_string()).collect();
     println!("iteration,phase,{}", scenario.parameter_names().join(","));
@@ -614,32 +590,8 @@ fn suggest(args: SuggestArgs) -> anyhow::Result<()> {
 
 fn observe(args: ObserveArgs) -> anyhow::Result<()> {
     let scenario = Scenario::load(&args.scenario)?;
-    let (layout, mut optimizer) = replay(&scenario, &args.data, 0)?;
-    if !layout.extras.is_empty() {
-        anyhow::bail!(
-            "{} trials record extra columns ({}); observe is for objectives run by hand (kind = \"external\")",
-            scenario.objective.build()?.name(),
-            layout.extras.join(", ")
-        );
-    }
-    optimizer.observe(&args.at, args.cost)?;
-    let mut journal = if args.data.exists() {
-        Journal::resume(&args.data, layout)?.0
-    } else {
-        Journal::create(&args.data, layout)?
-    };
-    journal.append(&Row {
-        iteration: optimizer.trials(),
-        phase: "manual".to_owned(),
-        theta: args.at,
-        cost: args.cost,
-        extras: Vec::new(),
-    })?;
-    eprintln!(
-        "recorded trial {} in {}",
-        optimizer.trials(),
-        args.data.display()
-    );
+    let iteration = experiment::record_hand_trial(&scenario, &args.data, &args.at, args.cost)?;
+    eprintln!("recorded trial {iteration} in {}", args.data.display());
     Ok(())
 }
 

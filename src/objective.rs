@@ -75,6 +75,24 @@ pub trait Objective: Send + Sync {
     }
 }
 
+/// Runs one trial and refuses a non-finite cost: the one gate between any
+/// objective and the files (journal, grid), so no objective has to check.
+pub fn checked_trial(
+    objective: &dyn Objective,
+    theta: &[f64],
+    rng: &mut ChaCha8Rng,
+) -> Result<Trial, ObjectiveError> {
+    let trial = objective.evaluate(theta, rng)?;
+    if !trial.cost.is_finite() {
+        return Err(ObjectiveError::NonFiniteCost {
+            objective: objective.name(),
+            theta: theta.to_vec(),
+            cost: trial.cost,
+        });
+    }
+    Ok(trial)
+}
+
 /// The `[objective]` section of a scenario: which objective and its
 /// settings.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -200,13 +218,6 @@ impl<F: NoisyFunction> Objective for F {
         check_domain(self, theta)?;
         let z: f64 = StandardNormal.sample(rng);
         let cost = self.mean(theta) + self.std(theta) * z;
-        if !cost.is_finite() {
-            return Err(ObjectiveError::NonFiniteCost {
-                objective: Objective::name(self),
-                theta: theta.to_vec(),
-                cost,
-            });
-        }
         Ok(Trial {
             cost,
             extras: Vec::new(),
