@@ -1,6 +1,7 @@
 //! Algorithm 1 as an ask/tell optimizer: [`Optimizer::suggest`] returns the
 //! next policy (refitting the surrogate first), [`Optimizer::observe`]
-//! records its cost.
+//! records its cost, and [`Optimizer::fail`] records a trial that produced
+//! none, per the scenario's [`FailurePolicy`].
 //!
 //! Reproducibility: every random choice for trial `i` (random policies, the
 //! ε coin, a randomized κ, the fit's and the acquisition's restarts) comes
@@ -17,7 +18,7 @@ use crate::fit::FitSettings;
 use crate::model::{LinearConstraint, Model, ModelError, SurrogateKind};
 use crate::optim::{uniform_start, OptimError, Slsqp};
 use crate::prior::Priors;
-use crate::scenario::{PriorChoice, Scenario, Selection};
+use crate::scenario::{FailurePolicy, PriorChoice, Scenario, Selection};
 
 /// Why the optimizer could not suggest or record a trial.
 #[derive(Debug, thiserror::Error)]
@@ -56,7 +57,8 @@ pub fn stream(seed: u64, index: usize, stream: Stream) -> ChaCha8Rng {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Suggestion {
     pub theta: Vec<f64>,
-    /// The phase's name (`random`, `ei`, `cb`, `randomized_cb`, `eri`).
+    /// The phase's name (`random`, `ei`, `cb`, `randomized_cb`, `eri`), or
+    /// `retry` for a failed policy tried again.
     pub phase: &'static str,
     /// The κ used (CB, randomized CB, ERI).
     pub kappa: Option<f64>,
@@ -75,13 +77,29 @@ pub struct RiskSelection {
     pub std: f64,
 }
 
+/// The phase name of a failed policy run again ([`FailurePolicy::Retry`]).
+pub const RETRY: &str = "retry";
+
+/// A failed policy waiting to be run again, and how many more tries it gets
+/// after that one.
+#[derive(Debug, Clone, PartialEq)]
+struct Retry {
+    theta: Vec<f64>,
+    left: usize,
+}
+
 /// The ask/tell optimizer of one scenario.
 #[derive(Debug, Clone)]
 pub struct Optimizer {
     scenario: Scenario,
     seed: u64,
+    /// The policies and costs the surrogate learns from (failed trials are
+    /// absent, or present with their penalty cost).
     x: Vec<Vec<f64>>,
     y: Vec<f64>,
+    /// Trials recorded, failed ones included: the index of the next trial.
+    trials: usize,
+    retry: Option<Retry>,
 }
 
 impl Optimizer {
@@ -91,6 +109,8 @@ impl Optimizer {
             seed,
             x: Vec::new(),
             y: Vec::new(),
+            trials: 0,
+            retry: None,
         }
     }
 
@@ -98,9 +118,9 @@ impl Optimizer {
         &self.scenario
     }
 
-    /// The trials recorded so far.
+    /// The trials recorded so far, failed ones included.
     pub fn trials(&self) -> usize {
-        self.y.len()
+        self.trials
     }
 
     pub fn x(&self) -> &[Vec<f64>] {
@@ -114,8 +134,46 @@ impl Optimizer {
     /// Records the cost of one trial of `theta`; refuses a non-finite cost or
     /// a policy outside the box or the constraints.
     pub fn observe(&mut self, theta: &[f64], cost: f64) -> Result<(), BoError> {
-        let iteration = self.trials() + 1;
-        if !cost.is_finite() {
+        self.record(theta, Some(cost))?;
+        self.retry = None;
+        Ok(())
+    }
+
+    /// Records a trial of `theta` that produced no cost, per the scenario's
+    /// failure policy: left out of the model (stop, skip, retry) or learnt
+    /// with the penalty cost, which is returned for the journal. Under
+    /// `retry` the next suggestion is `theta` again while tries remain.
+    pub fn fail(&mut self, theta: &[f64]) -> Result<Option<f64>, BoError> {
+        let cost = match self.scenario.failures {
+            FailurePolicy::Penalty { cost } => Some(cost),
+            _ => None,
+        };
+        self.record_failure(theta, cost)?;
+        Ok(cost)
+    }
+
+    /// Records a failed trial as a journal holds it (with or without a
+    /// penalty cost), for replaying a journal.
+    pub fn record_failure(&mut self, theta: &[f64], cost: Option<f64>) -> Result<(), BoError> {
+        self.record(theta, cost)?;
+        let FailurePolicy::Retry { retries } = self.scenario.failures else {
+            self.retry = None;
+            return Ok(());
+        };
+        let left = match self.retry.take() {
+            Some(r) if r.theta == theta => r.left,
+            _ => retries,
+        };
+        self.retry = (left > 0).then(|| Retry {
+            theta: theta.to_vec(),
+            left: left - 1,
+        });
+        Ok(())
+    }
+
+    fn record(&mut self, theta: &[f64], cost: Option<f64>) -> Result<(), BoError> {
+        let iteration = self.trials + 1;
+        if let Some(cost) = cost.filter(|c| !c.is_finite()) {
             return Err(BoError::BadTrial {
                 iteration,
                 reason: format!("the cost {cost} is not a finite number"),
@@ -124,14 +182,27 @@ impl Optimizer {
         self.scenario
             .check_policy(theta)
             .map_err(|reason| BoError::BadTrial { iteration, reason })?;
-        self.x.push(theta.to_vec());
-        self.y.push(cost);
+        if let Some(cost) = cost {
+            self.x.push(theta.to_vec());
+            self.y.push(cost);
+        }
+        self.trials += 1;
         Ok(())
     }
 
-    /// The policy for the next trial. After the schedule's last phase it
-    /// keeps using that phase (for trials run by hand past the plan).
+    /// The policy for the next trial: a failed policy again while the
+    /// `retry` policy allows, else the schedule's choice. After the
+    /// schedule's last phase it keeps using that phase (for trials run by
+    /// hand past the plan).
     pub fn suggest(&self) -> Result<Suggestion, BoError> {
+        if let Some(retry) = &self.retry {
+            return Ok(Suggestion {
+                theta: retry.theta.clone(),
+                phase: RETRY,
+                kappa: None,
+                random: false,
+            });
+        }
         let index = self.trials();
         let phases = &self.scenario.phases;
         let selection = self
@@ -226,7 +297,7 @@ impl Optimizer {
             rng,
         )
         .map_err(|source| BoError::Fit {
-            trials: self.trials(),
+            trials: self.y.len(),
             source,
         })
     }

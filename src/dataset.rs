@@ -78,11 +78,13 @@ pub struct Trials {
 }
 
 /// Reads the columns `params` and `cost` of a CSV with a header row; at
-/// least 2 rows, all finite.
+/// least 2 rows, all finite. In an evaluation CSV, a failed trial without a
+/// cost (a non-empty `failure` column) is left out, as `vbo run` leaves it
+/// out of its model.
 pub fn read_trials(path: &Path, params: &[String]) -> Result<Trials, DatasetError> {
     let mut columns: Vec<String> = params.to_vec();
     columns.push(COST.to_owned());
-    let rows = read_columns(path, &columns)?;
+    let rows = read_columns(path, &columns, true)?;
     if rows.len() < 2 {
         return Err(DatasetError::TooFew {
             path: path.to_owned(),
@@ -102,7 +104,7 @@ pub fn read_trials(path: &Path, params: &[String]) -> Result<Trials, DatasetErro
 /// Reads the columns `params` of a CSV with a header row: the points at
 /// which to predict.
 pub fn read_points(path: &Path, params: &[String]) -> Result<Vec<Vec<f64>>, DatasetError> {
-    read_columns(path, params)
+    read_columns(path, params, false)
 }
 
 /// Writes the header and one row per point: the parameters, then
@@ -131,7 +133,13 @@ pub fn write_predictions<W: Write>(
     Ok(())
 }
 
-fn read_columns(path: &Path, columns: &[String]) -> Result<Vec<Vec<f64>>, DatasetError> {
+/// The numbers in `columns` of every row; with `skip_failed`, rows whose
+/// `failure` column is non-empty and whose last column is empty are left out.
+fn read_columns(
+    path: &Path,
+    columns: &[String],
+    skip_failed: bool,
+) -> Result<Vec<Vec<f64>>, DatasetError> {
     let csv_error = |source| DatasetError::Csv {
         path: path.to_owned(),
         source,
@@ -165,6 +173,10 @@ fn read_columns(path: &Path, columns: &[String]) -> Result<Vec<Vec<f64>>, Datase
                 })
         })
         .collect::<Result<Vec<usize>, _>>()?;
+    let failure = header
+        .iter()
+        .position(|h| h == crate::journal::FAILURE)
+        .filter(|_| skip_failed);
     let mut rows = Vec::new();
     for record in reader.records() {
         let record = record.map_err(csv_error)?;
@@ -176,6 +188,11 @@ fn read_columns(path: &Path, columns: &[String]) -> Result<Vec<Vec<f64>>, Datase
                 got: record.len(),
                 expected: header.len(),
             });
+        }
+        let failed_without_cost = failure.is_some_and(|f| !record[f].is_empty())
+            && indices.last().is_some_and(|&c| record[c].is_empty());
+        if failed_without_cost {
+            continue;
         }
         let row = indices
             .iter()

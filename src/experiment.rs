@@ -13,8 +13,8 @@ use std::path::{Path, PathBuf};
 use crate::bo::{self, BoError, Optimizer, RiskSelection};
 use crate::journal::{Journal, JournalError, Layout, Row, RunLock};
 use crate::model::ModelError;
-use crate::objective::{checked_trial, Objective, ObjectiveError};
-use crate::scenario::Scenario;
+use crate::objective::{checked_trial, Objective, ObjectiveError, Trial};
+use crate::scenario::{FailurePolicy, Scenario};
 
 /// Why an experiment stopped.
 #[derive(Debug, thiserror::Error)]
@@ -25,6 +25,12 @@ pub enum ExperimentError {
     Optimizer(#[from] BoError),
     #[error("trial {iteration}: {source}")]
     Trial {
+        iteration: usize,
+        #[source]
+        source: ObjectiveError,
+    },
+    #[error("trial {iteration} failed and the scenario's failure policy is \"stop\": {source}. The failure is recorded in the journal; fix its cause and rerun with --resume to go on, or set [failures] policy = \"skip\", \"retry\" or \"penalty\"")]
+    Stopped {
         iteration: usize,
         #[source]
         source: ObjectiveError,
@@ -71,6 +77,14 @@ pub enum Event {
         phase: &'static str,
         cost: f64,
         best: f64,
+    },
+    /// Trial `iteration` failed and the run goes on per the scenario's
+    /// failure policy.
+    Failed {
+        iteration: usize,
+        total: usize,
+        phase: &'static str,
+        reason: String,
     },
     /// Fitting the final model and selecting the κ policies.
     Finishing,
@@ -133,26 +147,54 @@ pub fn run(
 
     let total = scenario.trials();
     let mut best = optimizer.y().iter().copied().fold(f64::INFINITY, f64::min);
+    let extras = objective.extra_columns().len();
     for index in optimizer.trials()..total {
         let iteration = index + 1;
         let suggestion = optimizer.suggest()?;
-        let trial = run_trial(objective.as_ref(), options.seed, index, &suggestion.theta)?;
-        journal.append(&Row {
-            iteration,
-            phase: suggestion.phase.to_owned(),
-            theta: suggestion.theta.clone(),
-            cost: trial.cost,
-            extras: trial.extras,
-        })?;
-        optimizer.observe(&suggestion.theta, trial.cost)?;
-        best = best.min(trial.cost);
-        progress(&Event::Trial {
-            iteration,
-            total,
-            phase: suggestion.phase,
-            cost: trial.cost,
-            best,
-        });
+        let theta = &suggestion.theta;
+        match attempt(objective.as_ref(), options.seed, index, theta) {
+            Ok(trial) => {
+                journal.append(&Row::succeeded(
+                    iteration,
+                    suggestion.phase,
+                    theta,
+                    trial.cost,
+                    trial.extras,
+                ))?;
+                optimizer.observe(theta, trial.cost)?;
+                best = best.min(trial.cost);
+                progress(&Event::Trial {
+                    iteration,
+                    total,
+                    phase: suggestion.phase,
+                    cost: trial.cost,
+                    best,
+                });
+            }
+            Err(source) => {
+                let cost = optimizer.fail(theta)?;
+                journal.append(&Row {
+                    iteration,
+                    phase: suggestion.phase.to_owned(),
+                    theta: theta.clone(),
+                    cost,
+                    failure: Some(source.to_string()),
+                    extras: vec![String::new(); extras],
+                })?;
+                if scenario.failures == FailurePolicy::Stop {
+                    return Err(ExperimentError::Stopped { iteration, source });
+                }
+                if let Some(cost) = cost {
+                    best = best.min(cost);
+                }
+                progress(&Event::Failed {
+                    iteration,
+                    total,
+                    phase: suggestion.phase,
+                    reason: source.to_string(),
+                });
+            }
+        }
     }
 
     progress(&Event::Finishing);
@@ -189,14 +231,24 @@ pub fn run_trial(
     seed: u64,
     index: usize,
     theta: &[f64],
-) -> Result<crate::objective::Trial, ExperimentError> {
-    let mut rng = bo::stream(seed, index, bo::Stream::Trial);
-    let trial =
-        checked_trial(objective, theta, &mut rng).map_err(|source| ExperimentError::Trial {
-            iteration: index + 1,
-            source,
-        })?;
-    Ok(trial)
+) -> Result<Trial, ExperimentError> {
+    attempt(objective, seed, index, theta).map_err(|source| ExperimentError::Trial {
+        iteration: index + 1,
+        source,
+    })
+}
+
+fn attempt(
+    objective: &dyn Objective,
+    seed: u64,
+    index: usize,
+    theta: &[f64],
+) -> Result<Trial, ObjectiveError> {
+    checked_trial(
+        objective,
+        theta,
+        &mut bo::stream(seed, index, bo::Stream::Trial),
+    )
 }
 
 /// `selection_trials.csv`: each κ selection run `scenario.selection_trials`
@@ -230,7 +282,8 @@ fn confirm_selections(
 }
 
 /// Feeds a journal's rows back into the optimizer, checking that they belong
-/// to this scenario (consecutive iterations, policies inside the box).
+/// to this scenario (consecutive iterations, policies inside the box); a
+/// failed trial is replayed as recorded (its penalty cost, if it has one).
 fn replay(optimizer: &mut Optimizer, rows: &[Row], path: &Path) -> Result<(), ExperimentError> {
     for (i, row) in rows.iter().enumerate() {
         let line = i + 2;
@@ -246,9 +299,12 @@ fn replay(optimizer: &mut Optimizer, rows: &[Row], path: &Path) -> Result<(), Ex
                 i + 1
             )));
         }
-        optimizer
-            .observe(&row.theta, row.cost)
-            .map_err(|e| bad(format!("does not fit this scenario: {e}")))?;
+        let recorded = match (&row.failure, row.cost) {
+            (None, Some(cost)) => optimizer.observe(&row.theta, cost),
+            (Some(_), cost) => optimizer.record_failure(&row.theta, cost),
+            (None, None) => return Err(bad("no cost and no failure".to_owned())),
+        };
+        recorded.map_err(|e| bad(format!("does not fit this scenario: {e}")))?;
     }
     Ok(())
 }
@@ -282,12 +338,13 @@ pub fn hand_trials(
 
 /// Records one trial run by hand (`vbo observe`): validated (box,
 /// constraints, finite cost) against the scenario and the trials before it,
-/// then appended and fsync'd. Returns its iteration number.
+/// then appended and fsync'd; a failed trial is recorded per the scenario's
+/// failure policy. Returns its iteration number.
 pub fn record_hand_trial(
     scenario: &Scenario,
     data: &Path,
     theta: &[f64],
-    cost: f64,
+    outcome: &Outcome,
 ) -> Result<usize, ExperimentError> {
     let objective = build(scenario)?;
     let layout = journal_layout(scenario, objective.as_ref());
@@ -298,7 +355,13 @@ pub fn record_hand_trial(
         });
     }
     let (mut optimizer, _) = hand_trials(scenario, data, 0)?;
-    optimizer.observe(theta, cost)?;
+    let (cost, failure) = match outcome {
+        Outcome::Cost(cost) => {
+            optimizer.observe(theta, *cost)?;
+            (Some(*cost), None)
+        }
+        Outcome::Failed(reason) => (optimizer.fail(theta)?, Some(reason.clone())),
+    };
     let mut journal = if data.exists() {
         Journal::resume(data, layout)?.0
     } else {
@@ -309,9 +372,19 @@ pub fn record_hand_trial(
         phase: "manual".to_owned(),
         theta: theta.to_vec(),
         cost,
+        failure,
         extras: Vec::new(),
     })?;
     Ok(optimizer.trials())
+}
+
+/// What a trial run by hand gave (`vbo observe --cost C` or `--failed WHY`).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Outcome {
+    Cost(f64),
+    /// The trial produced no cost, for the reason given; recorded per the
+    /// scenario's failure policy.
+    Failed(String),
 }
 
 fn build(scenario: &Scenario) -> Result<Box<dyn Objective>, ExperimentError> {

@@ -3,7 +3,10 @@
 //! the trial that was running.
 //!
 //! Columns (the DESIGN.md contract): `iteration`, `phase`, one column per
-//! policy parameter, `cost`, then any extra columns of the objective. Numbers
+//! policy parameter, `cost`, then `failure` and any extra columns of the
+//! objective. A trial that failed has its reason in `failure` (empty for a
+//! trial that succeeded) and either no cost (skipped, retried, or stopped
+//! on) or the scenario's penalty cost. Numbers
 //! are written in Rust's shortest round-trip form, so a resumed run reads
 //! back exactly the values an uninterrupted run holds in memory.
 
@@ -37,14 +40,40 @@ pub enum JournalError {
     Locked { path: String, lock: String },
 }
 
+/// The column after `cost`: why a trial failed, empty if it did not.
+pub const FAILURE: &str = "failure";
+
 /// One trial as recorded.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Row {
     pub iteration: usize,
     pub phase: String,
     pub theta: Vec<f64>,
-    pub cost: f64,
+    /// The cost; `None` only for a failed trial without a penalty.
+    pub cost: Option<f64>,
+    /// Why the trial failed, if it did (one line).
+    pub failure: Option<String>,
     pub extras: Vec<String>,
+}
+
+impl Row {
+    /// A trial that produced `cost`.
+    pub fn succeeded(
+        iteration: usize,
+        phase: &str,
+        theta: &[f64],
+        cost: f64,
+        extras: Vec<String>,
+    ) -> Self {
+        Self {
+            iteration,
+            phase: phase.to_owned(),
+            theta: theta.to_vec(),
+            cost: Some(cost),
+            failure: None,
+            extras,
+        }
+    }
 }
 
 /// The column layout of a journal.
@@ -59,6 +88,7 @@ impl Layout {
         let mut h = vec!["iteration".to_owned(), "phase".to_owned()];
         h.extend(self.parameters.iter().cloned());
         h.push("cost".to_owned());
+        h.push(FAILURE.to_owned());
         h.extend(self.extras.iter().cloned());
         h
     }
@@ -157,17 +187,31 @@ impl Journal {
                 ),
             });
         }
-        if !row.cost.is_finite() {
-            return Err(JournalError::Row {
-                path: self.path.display().to_string(),
-                line: row.iteration + 1,
-                message: format!("refusing to record a non-finite cost ({})", row.cost),
-            });
+        let refuse = |message: String| JournalError::Row {
+            path: self.path.display().to_string(),
+            line: row.iteration + 1,
+            message,
+        };
+        match (row.cost, &row.failure) {
+            (Some(c), _) if !c.is_finite() => {
+                return Err(refuse(format!(
+                    "refusing to record a non-finite cost ({c})"
+                )))
+            }
+            (None, None) => {
+                return Err(refuse(
+                    "a trial without a cost must say why it failed".to_owned(),
+                ))
+            }
+            _ => {}
         }
         let mut fields = vec![row.iteration.to_string(), row.phase.clone()];
         fields.extend(row.theta.iter().map(|v| v.to_string()));
-        fields.push(row.cost.to_string());
-        fields.extend(row.extras.iter().cloned());
+        fields.push(row.cost.map_or_else(String::new, |c| c.to_string()));
+        // One physical line per trial: a torn last line is then always the
+        // part after the last newline.
+        fields.push(row.failure.as_deref().map_or_else(String::new, reason));
+        fields.extend(row.extras.iter().map(|e| one_line(e)));
         let line = csv_line(&fields);
         let path = self.path.clone();
         self.file.write_all(line.as_bytes()).map_err(io(&path))?;
@@ -178,6 +222,22 @@ impl Journal {
 
     pub fn path(&self) -> &Path {
         &self.path
+    }
+}
+
+/// `text` on one line.
+fn one_line(text: &str) -> String {
+    text.replace(['\n', '\r'], " ")
+}
+
+/// A failure's reason on one line, and never empty (an empty `failure`
+/// means success).
+fn reason(text: &str) -> String {
+    let line = one_line(text);
+    if line.trim().is_empty() {
+        "failed".to_owned()
+    } else {
+        line
     }
 }
 
@@ -274,13 +334,27 @@ pub fn read(path: &Path, layout: &Layout) -> Result<Contents, JournalError> {
             .parse()
             .map_err(|_| row_err(line, "`iteration` is not a whole number".to_owned()))?;
         let theta = (2..2 + d).map(number).collect::<Result<Vec<_>, _>>()?;
-        let cost = number(2 + d)?;
+        let failure = Some(record.get(3 + d).unwrap_or_default().trim())
+            .filter(|f| !f.is_empty())
+            .map(str::to_owned);
+        let cost = if record.get(2 + d).unwrap_or_default().trim().is_empty() {
+            if failure.is_none() {
+                return Err(row_err(
+                    line,
+                    "`cost` is empty but `failure` does not say why".to_owned(),
+                ));
+            }
+            None
+        } else {
+            Some(number(2 + d)?)
+        };
         rows.push(Row {
             iteration,
             phase: record.get(1).unwrap_or_default().trim().to_owned(),
             theta,
             cost,
-            extras: (3 + d..expected.len())
+            failure,
+            extras: (4 + d..expected.len())
                 .map(|j| record.get(j).unwrap_or_default().to_owned())
                 .collect(),
         });

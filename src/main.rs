@@ -348,8 +348,16 @@ struct ObserveArgs {
     )]
     at: Vec<f64>,
     /// Its observed cost.
-    #[arg(long, allow_negative_numbers = true)]
-    cost: f64,
+    #[arg(
+        long,
+        allow_negative_numbers = true,
+        required_unless_present = "failed"
+    )]
+    cost: Option<f64>,
+    /// The trial produced no cost (the robot fell, the rig faulted): why, in
+    /// a few words. Recorded per the scenario's [failures] policy.
+    #[arg(long, value_name = "WHY", conflicts_with = "cost")]
+    failed: Option<String>,
 }
 
 #[derive(Args, Debug)]
@@ -522,6 +530,24 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
         ) => {
             eprintln!("trial {iteration}/{total} [{phase}] cost {cost:.6} best {best:.6}")
         }
+        (
+            Event::Failed {
+                iteration,
+                total,
+                phase,
+                reason,
+            },
+            bar,
+        ) => {
+            let line = format!("trial {iteration}/{total} [{phase}] failed: {reason}");
+            match bar {
+                Some(bar) => {
+                    bar.set_position(*iteration as u64);
+                    bar.println(line);
+                }
+                None => eprintln!("{line}"),
+            }
+        }
         (Event::Resumed { done }, Some(bar)) => bar.set_position(*done as u64),
         (Event::Resumed { done }, None) => eprintln!("resuming after {done} recorded trials"),
         (Event::Warning(w), Some(bar)) => bar.println(format!("warning: {w}")),
@@ -590,7 +616,12 @@ fn suggest(args: SuggestArgs) -> anyhow::Result<()> {
 
 fn observe(args: ObserveArgs) -> anyhow::Result<()> {
     let scenario = Scenario::load(&args.scenario)?;
-    let iteration = experiment::record_hand_trial(&scenario, &args.data, &args.at, args.cost)?;
+    let outcome = match (args.cost, args.failed) {
+        (Some(cost), _) => experiment::Outcome::Cost(cost),
+        (None, Some(why)) => experiment::Outcome::Failed(why),
+        (None, None) => anyhow::bail!("give the trial's --cost, or --failed WHY"),
+    };
+    let iteration = experiment::record_hand_trial(&scenario, &args.data, &args.at, &outcome)?;
     eprintln!("recorded trial {iteration} in {}", args.data.display());
     Ok(())
 }

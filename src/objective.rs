@@ -5,6 +5,7 @@
 //! their true cost mean and standard deviation, which the tests and the
 //! comparison study score selections against.
 
+use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::Deserialize;
@@ -99,11 +100,20 @@ pub fn checked_trial(
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum ObjectiveSpec {
     /// The 1-D cost of Fig. 1 ([`TwoMinima`]).
-    TwoMinima {},
+    TwoMinima {
+        #[serde(default)]
+        failure_rate: FailureRate,
+    },
     /// Hartmann-3 with input-dependent noise ([`Hartmann3`]).
-    Hartmann3 {},
+    Hartmann3 {
+        #[serde(default)]
+        failure_rate: FailureRate,
+    },
     /// Branin with three minima of different risk ([`Branin`]).
-    Branin {},
+    Branin {
+        #[serde(default)]
+        failure_rate: FailureRate,
+    },
     /// The noisy pendulum swing-up of Fig. 2-4 ([`crate::sim::pendulum`]);
     /// every physical number is a setting of this section.
     Pendulum(PendulumSettings),
@@ -119,9 +129,9 @@ impl ObjectiveSpec {
     /// Builds the objective.
     pub fn build(&self) -> Result<Box<dyn Objective>, ObjectiveError> {
         Ok(match self {
-            ObjectiveSpec::TwoMinima {} => Box::new(TwoMinima),
-            ObjectiveSpec::Hartmann3 {} => Box::new(Hartmann3),
-            ObjectiveSpec::Branin {} => Box::new(Branin),
+            ObjectiveSpec::TwoMinima { failure_rate } => failure_rate.wrap(TwoMinima)?,
+            ObjectiveSpec::Hartmann3 { failure_rate } => failure_rate.wrap(Hartmann3)?,
+            ObjectiveSpec::Branin { failure_rate } => failure_rate.wrap(Branin)?,
             ObjectiveSpec::External {} => Box::new(External),
             ObjectiveSpec::Ubot(settings) => {
                 settings.check().map_err(|e| ObjectiveError::Failed {
@@ -172,6 +182,74 @@ impl ObjectiveSpec {
             }
         }
         Ok(())
+    }
+}
+
+/// The probability that a synthetic trial fails (`failure_rate` in the
+/// `[objective]` section; 0 by default): a rehearsal of a scenario's
+/// `[failures]` policy before it meets a robot that falls over or a
+/// simulator that crashes.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize)]
+#[serde(transparent)]
+pub struct FailureRate(pub f64);
+
+impl FailureRate {
+    /// The objective itself, or one whose trials fail at this rate.
+    fn wrap<O: Objective + 'static>(
+        self,
+        objective: O,
+    ) -> Result<Box<dyn Objective>, ObjectiveError> {
+        if !(0.0..1.0).contains(&self.0) {
+            return Err(ObjectiveError::Failed {
+                objective: objective.name(),
+                reason: format!("failure_rate must be in [0, 1), got {}", self.0),
+            });
+        }
+        Ok(if self.0 == 0.0 {
+            Box::new(objective)
+        } else {
+            Box::new(Unreliable {
+                inner: objective,
+                rate: self.0,
+            })
+        })
+    }
+}
+
+/// An objective whose trials fail with probability `rate`. The failure coin
+/// is drawn after the trial, from the same stream, so the trials that succeed
+/// cost exactly what they would without it.
+struct Unreliable<O> {
+    inner: O,
+    rate: f64,
+}
+
+impl<O: Objective> Objective for Unreliable<O> {
+    fn name(&self) -> &'static str {
+        self.inner.name()
+    }
+
+    fn domain(&self) -> Vec<(f64, f64)> {
+        self.inner.domain()
+    }
+
+    fn evaluate(&self, theta: &[f64], rng: &mut ChaCha8Rng) -> Result<Trial, ObjectiveError> {
+        let trial = self.inner.evaluate(theta, rng)?;
+        if rng.gen::<f64>() < self.rate {
+            return Err(ObjectiveError::Failed {
+                objective: self.name(),
+                reason: format!("injected failure (failure_rate = {})", self.rate),
+            });
+        }
+        Ok(trial)
+    }
+
+    fn extra_columns(&self) -> Vec<String> {
+        self.inner.extra_columns()
+    }
+
+    fn truth(&self, theta: &[f64]) -> Option<Truth> {
+        self.inner.truth(theta)
     }
 }
 

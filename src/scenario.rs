@@ -40,6 +40,11 @@
 //! [report]
 //! kappas = [1.5, -1.5]
 //! trials = 10                # fresh trials of each selection (optional)
+//!
+//! [failures]                 # when a trial fails (optional)
+//! policy = "retry"           # "stop" (default), "skip", "retry", "penalty"
+//! retries = 2                # retry: how often the same policy is tried again
+//! # penalty = 5.0            # penalty: the cost recorded for a failed trial
 //! ```
 
 use std::collections::BTreeMap;
@@ -144,6 +149,25 @@ pub struct AcquisitionSettings {
     pub nodes: usize,
 }
 
+/// What a run does when a trial fails: the objective returned an error or a
+/// non-finite cost. Whatever the policy, the failed trial is recorded in the
+/// journal (its `failure` column says why) and spends its trial slot, since
+/// a failed trial costs robot time too.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FailurePolicy {
+    /// Stop the run with the error (the default); `--resume` continues after
+    /// the failed trial once its cause is fixed.
+    Stop,
+    /// Leave the trial out of the model and go on.
+    Skip,
+    /// Run the same policy again in the next trial slots (phase `retry`), up
+    /// to `retries` times; a policy that keeps failing is then skipped.
+    Retry { retries: usize },
+    /// Record `cost` as the failed trial's cost: the model learns that the
+    /// policy is bad.
+    Penalty { cost: f64 },
+}
+
 /// A validated scenario.
 #[derive(Debug, Clone)]
 pub struct Scenario {
@@ -158,6 +182,8 @@ pub struct Scenario {
     /// How many fresh trials each κ selection gets at the end of a run (to
     /// confirm its predicted riskiness, as in Fig. 6); 0 for none.
     pub selection_trials: usize,
+    /// What a run does when a trial fails.
+    pub failures: FailurePolicy,
 }
 
 impl Scenario {
@@ -245,6 +271,26 @@ struct RawScenario {
     acquisition: RawAcquisition,
     #[serde(default)]
     report: RawReport,
+    failures: Option<RawFailures>,
+}
+
+#[derive(Deserialize, Clone, Copy, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+enum FailureKind {
+    Stop,
+    Skip,
+    Retry,
+    Penalty,
+}
+
+/// The `[failures]` section as written: flat, like a phase, so that a
+/// setting of another policy is refused by name.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawFailures {
+    policy: Spanned<FailureKind>,
+    retries: Option<Spanned<i64>>,
+    penalty: Option<Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -456,6 +502,52 @@ impl Validator<'_> {
             acquisition,
             kappas,
             selection_trials: self.count("report.trials", &raw.report.trials, 0)?,
+            failures: raw
+                .failures
+                .as_ref()
+                .map_or(Ok(FailurePolicy::Stop), |f| self.failures(f))?,
+        })
+    }
+
+    fn failures(&self, raw: &RawFailures) -> Result<FailurePolicy, ScenarioError> {
+        let kind = *raw.policy.get_ref();
+        if kind != FailureKind::Retry {
+            if let Some(v) = &raw.retries {
+                return self.err(
+                    "failures.retries",
+                    v.span(),
+                    "applies only to policy = \"retry\"",
+                );
+            }
+        }
+        if kind != FailureKind::Penalty {
+            if let Some(v) = &raw.penalty {
+                return self.err(
+                    "failures.penalty",
+                    v.span(),
+                    "applies only to policy = \"penalty\"",
+                );
+            }
+        }
+        Ok(match kind {
+            FailureKind::Stop => FailurePolicy::Stop,
+            FailureKind::Skip => FailurePolicy::Skip,
+            FailureKind::Retry => FailurePolicy::Retry {
+                retries: match &raw.retries {
+                    Some(v) => self.count("failures.retries", v, 1)?,
+                    None => 1,
+                },
+            },
+            FailureKind::Penalty => match &raw.penalty {
+                Some(v) => FailurePolicy::Penalty {
+                    cost: self.finite("failures.penalty", v)?,
+                },
+                None => return self.err(
+                    "failures.penalty",
+                    raw.policy.span(),
+                    "is required for policy = \"penalty\" (the cost recorded for a failed trial)",
+                ),
+            },
         })
     }
 
@@ -481,7 +573,7 @@ impl Validator<'_> {
                     format!("{name:?} is not a name (letters, digits, _ and -)"),
                 );
             }
-            if ["iteration", "phase", "cost"].contains(&name.as_str()) {
+            if ["iteration", "phase", "cost", "failure"].contains(&name.as_str()) {
                 return self.err(
                     key("name"),
                     p.name.span(),

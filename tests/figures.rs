@@ -178,9 +178,11 @@ fn fig1_and_convergence_from_reduced_runs() {
         vbo::plot::fig1::CURVE_POINTS,
     );
     // The truth column is the objective's, recomputed here from its trait.
-    let objective = vbo::objective::ObjectiveSpec::TwoMinima {}
-        .build()
-        .expect("objective");
+    let objective = vbo::objective::ObjectiveSpec::TwoMinima {
+        failure_rate: Default::default(),
+    }
+    .build()
+    .expect("objective");
     for r in [&rows[0], &rows[100], &rows[200]] {
         let x: f64 = r[0].parse().expect("x");
         let truth = objective.truth(&[x]).expect("known truth");

@@ -17,7 +17,8 @@ fn row(i: usize) -> Row {
         iteration: i,
         phase: "random".into(),
         theta: vec![0.1 * i as f64 + 1.0 / 3.0, std::f64::consts::PI / i as f64],
-        cost: (i as f64).sqrt() * 1e-7,
+        cost: Some((i as f64).sqrt() * 1e-7),
+        failure: None,
         extras: vec![if i.is_multiple_of(2) { "true" } else { "false" }.into()],
     }
 }
@@ -33,7 +34,7 @@ fn rows_read_back_bit_for_bit() {
     drop(j);
     let text = std::fs::read_to_string(&path).expect("read");
     assert!(
-        text.starts_with("iteration,phase,t1,t2,cost,reached\n"),
+        text.starts_with("iteration,phase,t1,t2,cost,failure,reached\n"),
         "{text}"
     );
     let back = read(&path, &layout()).expect("read back");
@@ -42,7 +43,7 @@ fn rows_read_back_bit_for_bit() {
     for (i, r) in back.rows.iter().enumerate() {
         let want = row(i + 1);
         assert_eq!(r, &want);
-        assert_eq!(r.cost.to_bits(), want.cost.to_bits());
+        assert_eq!(r.cost.map(f64::to_bits), want.cost.map(f64::to_bits));
     }
 }
 
@@ -92,7 +93,7 @@ fn a_bad_row_in_the_middle_is_an_error_with_its_line() {
     let path = dir.path().join("evaluations.csv");
     std::fs::write(
         &path,
-        "iteration,phase,t1,t2,cost,reached\n1,random,0.1,0.2,1.0,true\n2,random,0.1,oops,1.0,true\n3,random,0.1,0.2,1.0,true\n",
+        "iteration,phase,t1,t2,cost,failure,reached\n1,random,0.1,0.2,1.0,,true\n2,random,0.1,oops,1.0,,true\n3,random,0.1,0.2,1.0,,true\n",
     )
     .expect("write");
     let err = read(&path, &layout()).expect_err("bad number");
@@ -100,7 +101,7 @@ fn a_bad_row_in_the_middle_is_an_error_with_its_line() {
     assert!(msg.contains(":3:") && msg.contains("`t2`"), "{msg}");
     std::fs::write(
         &path,
-        "iteration,phase,t1,t2,cost,reached\n1,random,0.1,0.2,NaN,true\n",
+        "iteration,phase,t1,t2,cost,failure,reached\n1,random,0.1,0.2,NaN,,true\n",
     )
     .expect("write");
     assert!(read(&path, &layout())
@@ -128,10 +129,10 @@ fn non_finite_costs_are_refused_and_nothing_is_lost() {
     let mut j = Journal::create(&path, layout()).expect("create");
     j.append(&row(1)).expect("append");
     let mut nan = row(2);
-    nan.cost = f64::NAN;
+    nan.cost = Some(f64::NAN);
     let err = j.append(&nan).expect_err("NaN refused");
     assert!(err.to_string().contains("non-finite cost"), "{err}");
-    nan.cost = f64::INFINITY;
+    nan.cost = Some(f64::INFINITY);
     assert!(j.append(&nan).is_err());
     drop(j);
     assert_eq!(read(&path, &layout()).expect("intact").rows, vec![row(1)]);
@@ -150,4 +151,46 @@ fn a_second_run_on_one_folder_is_refused() {
     );
     drop(first);
     RunLock::acquire(dir.path()).expect("free again");
+}
+
+#[test]
+fn failed_trials_read_back_with_their_reason_on_one_line() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("evaluations.csv");
+    let mut j = Journal::create(&path, layout()).expect("create");
+    let mut skipped = row(1);
+    skipped.cost = None;
+    skipped.failure = Some("the robot fell,\nhard: \"motor 3\"".into());
+    skipped.extras = vec![String::new()];
+    let mut penalized = row(2);
+    penalized.cost = Some(5.0);
+    penalized.failure = Some("timeout".into());
+    j.append(&skipped).expect("a failed trial without a cost");
+    j.append(&penalized).expect("a failed trial with a penalty");
+    j.append(&row(3)).expect("append");
+    let mut neither = row(4);
+    neither.cost = None;
+    let err = j.append(&neither).expect_err("no cost and no reason");
+    assert!(err.to_string().contains("must say why"), "{err}");
+    drop(j);
+
+    let text = std::fs::read_to_string(&path).expect("read");
+    assert_eq!(text.lines().count(), 4, "one line per trial: {text}");
+    let back = read(&path, &layout()).expect("read back");
+    assert_eq!(back.rows[0].cost, None);
+    assert_eq!(
+        back.rows[0].failure.as_deref(),
+        Some("the robot fell, hard: \"motor 3\"")
+    );
+    assert_eq!(back.rows[0].extras, vec![String::new()]);
+    assert_eq!(back.rows[1], penalized);
+    assert_eq!(back.rows[2], row(3));
+
+    std::fs::write(
+        &path,
+        "iteration,phase,t1,t2,cost,failure,reached\n1,random,0.1,0.2,,,true\n",
+    )
+    .expect("write");
+    let err = read(&path, &layout()).expect_err("an empty cost needs a reason");
+    assert!(err.to_string().contains(":2:"), "{err}");
 }

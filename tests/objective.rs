@@ -103,7 +103,11 @@ fn same_stream_same_cost_and_bad_policies_are_errors() {
     assert!(Branin.evaluate(&[11.0, 2.0], &mut a).is_err());
     assert!(Branin.evaluate(&[f64::NAN, 2.0], &mut a).is_err());
     assert!(Hartmann3.evaluate(&[0.5, 0.5], &mut a).is_err());
-    assert!(ObjectiveSpec::TwoMinima {}.build().is_ok());
+    assert!(ObjectiveSpec::TwoMinima {
+        failure_rate: Default::default(),
+    }
+    .build()
+    .is_ok());
 }
 
 /// An objective whose trials return NaN: the runner must refuse the cost.

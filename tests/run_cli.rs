@@ -54,7 +54,7 @@ fn the_same_seed_gives_byte_identical_files() {
     }
     let csv = read(&a.join("evaluations.csv"));
     assert_eq!(csv.lines().count(), 21, "header + 20 trials");
-    assert!(csv.starts_with("iteration,phase,x,cost\n"));
+    assert!(csv.starts_with("iteration,phase,x,cost,failure\n"));
     let stdout = String::from_utf8_lossy(&printed.stdout);
     assert!(
         stdout.contains("evaluations:") && stdout.contains("kappa"),

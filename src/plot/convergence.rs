@@ -41,19 +41,20 @@ pub fn load(dir: &Path) -> Result<Convergence, PlotError> {
         });
     }
     let phases = run.evaluations.strings("phase")?;
+    let iterations = run.evaluations.numbers("iteration")?;
     let mut best_observed = f64::INFINITY;
     let mut best_predicted = f64::INFINITY;
     let steps = x
         .iter()
         .zip(&y)
         .zip(phases)
-        .enumerate()
-        .map(|(i, ((theta, &cost), phase))| {
+        .zip(iterations)
+        .map(|(((theta, &cost), phase), iteration)| {
             let predicted = run.model.predict(theta).mean;
             best_observed = best_observed.min(cost);
             best_predicted = best_predicted.min(predicted);
             Step {
-                iteration: i + 1,
+                iteration: iteration as usize,
                 phase,
                 cost,
                 best_observed,

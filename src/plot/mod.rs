@@ -155,7 +155,8 @@ pub struct Selected {
 #[derive(Debug)]
 pub struct RunFiles {
     pub dir: PathBuf,
-    /// `evaluations.csv`, one row per trial in order.
+    /// `evaluations.csv`, one row per trial with a cost, in order (failed
+    /// trials without one are left out, as the model leaves them out).
     pub evaluations: table::Table,
     /// `model.json`, the final fit.
     pub model: crate::model::Model,
@@ -167,7 +168,8 @@ impl RunFiles {
     /// Reads `dir/evaluations.csv`, `dir/model.json` and, when present,
     /// `dir/selections.csv`.
     pub fn load(dir: &Path) -> Result<RunFiles, PlotError> {
-        let evaluations = table::Table::read(&dir.join("evaluations.csv"))?;
+        let evaluations =
+            table::Table::read(&dir.join("evaluations.csv"))?.without_blank("cost")?;
         let model = crate::model::Model::load(&dir.join("model.json"))?;
         let path = dir.join("selections.csv");
         let selections = if path.exists() {

@@ -65,6 +65,15 @@ impl Table {
         self.rows.is_empty()
     }
 
+    /// The table without the rows whose column `name` is empty (in an
+    /// evaluation CSV: `cost` of the failed trials that have none).
+    pub fn without_blank(mut self, name: &str) -> Result<Table, PlotError> {
+        let j = self.index(name)?;
+        self.rows
+            .retain(|r| !r.get(j).unwrap_or_default().is_empty());
+        Ok(self)
+    }
+
     /// Whether the header has a column `name`.
     pub fn has(&self, name: &str) -> bool {
         self.header.iter().any(|h| h == name)
@@ -101,14 +110,13 @@ impl Table {
         let j = self.index(name)?;
         self.rows
             .iter()
-            .enumerate()
-            .map(|(i, r)| {
+            .map(|r| {
                 let text = r.get(j).unwrap_or_default();
                 match text.parse::<f64>() {
                     Ok(v) if v.is_finite() => Ok(v),
                     _ => Err(self.error(format!(
                         "row {}: column {name:?} is {text:?}, not a finite number",
-                        i + 2
+                        line(r)
                     ))),
                 }
             })
@@ -120,15 +128,14 @@ impl Table {
         let j = self.index(name)?;
         self.rows
             .iter()
-            .enumerate()
-            .map(|(i, r)| {
+            .map(|r| {
                 let text = r.get(j).unwrap_or_default();
                 match text.to_ascii_lowercase().as_str() {
                     "true" | "1" => Ok(true),
                     "false" | "0" => Ok(false),
                     _ => Err(self.error(format!(
                         "row {}: column {name:?} is {text:?}, not true/false/1/0",
-                        i + 2
+                        line(r)
                     ))),
                 }
             })
@@ -169,4 +176,9 @@ pub fn write(path: &Path, header: &[&str], rows: &[Vec<String>]) -> Result<(), P
 /// One CSV row from numbers.
 pub fn row(values: &[f64]) -> Vec<String> {
     values.iter().map(|v| v.to_string()).collect()
+}
+
+/// The file line a row was read from (for messages).
+fn line(r: &csv::StringRecord) -> u64 {
+    r.position().map_or(0, csv::Position::line)
 }
