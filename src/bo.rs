@@ -277,7 +277,14 @@ impl Optimizer {
         self.fit_with(&mut stream(self.seed, self.trials(), Stream::Suggest))
     }
 
+    /// Fits to the trials with a cost, or to the latest
+    /// [`max_points`](crate::scenario::SurrogateSettings::max_points) of them.
     fn fit_with(&self, rng: &mut ChaCha8Rng) -> Result<Model, BoError> {
+        let start = self
+            .scenario
+            .surrogate
+            .max_points
+            .map_or(0, |m| self.y.len().saturating_sub(m));
         let settings = FitSettings {
             restarts: self.scenario.surrogate.restarts,
             priors: match self.scenario.surrogate.priors {
@@ -291,13 +298,13 @@ impl Optimizer {
             self.scenario.parameter_names(),
             &self.scenario.bounds(),
             self.constraints(),
-            &self.x,
-            &self.y,
+            &self.x[start..],
+            &self.y[start..],
             &settings,
             rng,
         )
         .map_err(|source| BoError::Fit {
-            trials: self.y.len(),
+            trials: self.y.len() - start,
             source,
         })
     }

@@ -22,6 +22,7 @@
 //! kind = "vhgp"              # or "gp" (standard BO)
 //! restarts = 10
 //! priors = "default"         # or "none"
+//! # max_points = 60          # fit to the latest 60 trials only (long runs)
 //!
 //! [[phases]]
 //! kind = "random"
@@ -140,6 +141,12 @@ pub struct SurrogateSettings {
     pub kind: SurrogateKind,
     pub restarts: usize,
     pub priors: PriorChoice,
+    /// Fit to the latest `max_points` trials with a cost only (all of them
+    /// when `None`, as in the paper). Each evaluation of the bound costs
+    /// O(N³) and the VHGP has N + 2D + 3 parameters, so a run of a thousand
+    /// trials needs a window; the latest trials, rather than the cheapest,
+    /// keep the noise estimate unbiased by selection.
+    pub max_points: Option<usize>,
 }
 
 /// The acquisition section.
@@ -316,6 +323,7 @@ struct RawSurrogate {
     restarts: Spanned<i64>,
     #[serde(default = "default_priors")]
     priors: PriorChoice,
+    max_points: Option<Spanned<i64>>,
 }
 
 fn default_model_restarts() -> Spanned<i64> {
@@ -471,6 +479,12 @@ impl Validator<'_> {
             kind: raw.surrogate.kind,
             restarts,
             priors: raw.surrogate.priors,
+            max_points: raw
+                .surrogate
+                .max_points
+                .as_ref()
+                .map(|m| self.count("surrogate.max_points", m, 2))
+                .transpose()?,
         };
         let phases = self.phases(&raw.phases)?;
         let acquisition = AcquisitionSettings {

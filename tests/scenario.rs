@@ -258,3 +258,19 @@ fn report_trials_must_not_be_negative() {
     .expect("valid");
     assert_eq!(s.selection_trials, 4);
 }
+
+#[test]
+fn max_points_needs_at_least_two() {
+    bad(
+        "kind = \"vhgp\"",
+        "kind = \"vhgp\"\nmax_points = 1",
+        "surrogate.max_points",
+        Some(22),
+    );
+    let s = Scenario::parse(
+        &GOOD.replace("kind = \"vhgp\"", "kind = \"vhgp\"\nmax_points = 40"),
+        "t",
+    )
+    .expect("valid");
+    assert_eq!(s.surrogate.max_points, Some(40));
+}
