@@ -578,10 +578,12 @@ unsafe extern "C" fn trampoline(
         return f64::NAN;
     }
     let n = n as usize;
+    // SAFETY: NLopt passes x with n initialized entries, valid for the call.
     let x = unsafe { std::slice::from_raw_parts(x, n) };
     let gradient: &mut [f64] = if gradient.is_null() {
         &mut cb.scratch
     } else {
+        // SAFETY: a non-null gradient has n entries NLopt lets us write.
         unsafe { std::slice::from_raw_parts_mut(gradient, n) }
     };
     let f = &mut cb.f;
