@@ -516,6 +516,8 @@ fn fits_are_invariant_to_shifting_and_scaling() {
         any::<bool>(),
     );
     let worst = Cell::new([0.0_f64; 4]);
+    // VHGP cases, and those whose whole fits differ by more than 1e-8.
+    let vhgp_cases = Cell::new((0, 0));
     check(
         INVARIANCE_CASES,
         strategy,
@@ -581,6 +583,10 @@ fn fits_are_invariant_to_shifting_and_scaling() {
                 fit_gap <= tolerance,
                 "{kind:?} fits: predictions differ by {fit_gap:e} of c·std"
             );
+            if vhgp_kind {
+                let (all, above) = vhgp_cases.get();
+                vhgp_cases.set((all + 1, above + usize::from(fit_gap > INVARIANCE_REL)));
+            }
             let mut w = worst.get();
             w[0] = w[0].max(data_ratio);
             w[1] = w[1].max(state_gap);
@@ -591,9 +597,11 @@ fn fits_are_invariant_to_shifting_and_scaling() {
         },
     );
     let [data, state, gp_fit, vhgp_fit] = worst.get();
+    let (all, above) = vhgp_cases.get();
     println!(
         "invariance over {INVARIANCE_CASES} cases: model-space data {data:.1} rounding scales, \
-         same fitted state {state:.1e}, GP fits {gp_fit:.1e}, VHGP fits {vhgp_fit:.1e}"
+         same fitted state {state:.1e}, GP fits {gp_fit:.1e}, VHGP fits {vhgp_fit:.1e} \
+         ({above} of {all} VHGP cases above {INVARIANCE_REL:e})"
     );
 }
 
