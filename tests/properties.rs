@@ -496,15 +496,16 @@ const VHGP_FIT_REL: f64 = 1e-2;
 ///   [`INVARIANCE_REL`]: the transforms, factorizations and predictions are
 ///   invariant;
 /// - the whole GP fits agree to [`INVARIANCE_REL`];
-/// - the whole VHGP fits agree only to [`VHGP_FIT_REL`]. Over 256 cases,
-///   14 exceeded 1e-8 (worst 1.0e-3; all VHGP, the GP's worst 2.5e-9):
-///   the two SLSQP runs take the same start and the same screening path,
-///   but the final polish stops (`ftol_abs` = 1e-5) after a different
-///   number of evaluations (68 vs 59), on an optimum that is flat in log Λ.
-///   Changing one model-space cost by one ulp gives a gap of the same size
-///   (6.7e-4), and polishing to `ftol_abs` = 1e-12 still leaves ~8e-7:
-///   the fit is determined only to its optimizer's precision, not to 1e-8.
-///   See /work/notes/properties.md.
+/// - the whole VHGP fits agree only to [`VHGP_FIT_REL`]: here 12 of the
+///   103 VHGP cases exceed 1e-8, the worst by 1.0e-3 (the GP's worst is
+///   2.5e-9). In the worst case (N = 25, D = 2) the two SLSQP runs take the
+///   same winning start with the same screening evaluations, but the final
+///   polish stops (`ftol_abs` = 1e-5) after 68 evaluations in one and 59 in
+///   the other, on an optimum that is flat in log Λ (F̂ differs by 1e-4,
+///   the hyperparameters by 0.08). Changing one model-space cost by one
+///   ulp moves the fit as much (6.7e-4), and polishing to `ftol_abs` =
+///   1e-12 still leaves 8e-7: a VHGP fit is reproducible only to its
+///   optimizer's precision, not to 1e-8 under any rounding of its data.
 #[test]
 fn fits_are_invariant_to_shifting_and_scaling() {
     let strategy = (
