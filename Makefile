@@ -23,7 +23,7 @@ FIG6_BASELINE ?= $(R)/fig6/baseline.csv
 
 SOURCES := $(shell find src sys -name '*.rs') Cargo.toml Cargo.lock build.rs
 
-.PHONY: all test bench check check-ffi paper fig1 fig2 fig3 fig4 fig6 clean
+.PHONY: all test bench check check-ffi fuzz fuzz-build paper fig1 fig2 fig3 fig4 fig6 clean
 
 all: $(VBO)
 
@@ -140,3 +140,21 @@ check-ffi:
 	    valgrind --quiet --leak-check=full --errors-for-leak-kinds=definite --error-exitcode=9 \
 	        $$t --test-threads 1 || exit 1; \
 	done
+
+# The cargo-fuzz targets (tests/fuzz), one after the other, FUZZ_TIME
+# seconds each, on nightly; the working corpus grows in tests/fuzz/corpus,
+# crashes land in tests/fuzz/artifacts. A crash becomes a file under
+# tests/fuzz/regressions/<target>/ and a line of tests/fuzz_regressions.rs.
+FUZZ_TIME ?= 600
+FUZZ_TARGETS := scenario journal model
+fuzz:
+	for t in $(FUZZ_TARGETS); do \
+	    mkdir -p tests/fuzz/corpus/$$t; \
+	    $(CARGO) +nightly fuzz run $$t --fuzz-dir tests/fuzz tests/fuzz/corpus/$$t tests/fuzz/seeds/$$t \
+	        -- -max_total_time=$(FUZZ_TIME) -rss_limit_mb=2048 -timeout=10 || exit 1; \
+	done
+
+# What CI does: build the targets on stable, without instrumentation, in
+# the root target folder (the dependencies the tests built are reused).
+fuzz-build:
+	CARGO_TARGET_DIR=$(CURDIR)/target $(CARGO) build --manifest-path tests/fuzz/Cargo.toml --bins

@@ -119,7 +119,7 @@ pub enum ModelError {
     BadName(String),
     #[error("{bounds} bounds for {dim} parameters")]
     BoundCount { bounds: usize, dim: usize },
-    #[error("bounds of parameter {name:?}: [{lower}, {upper}] must be finite with lower < upper")]
+    #[error("bounds of parameter {name:?}: [{lower}, {upper}] must be finite with lower < upper and a finite width")]
     Bounds {
         name: String,
         lower: f64,
@@ -463,6 +463,7 @@ impl Model {
             })
         };
         let kf = kernel(&file.kf, "kf")?;
+        check_priors(&file.priors)?;
         let z: Vec<Vec<f64>> = file.x.iter().map(|theta| to_unit(t, theta)).collect();
         let y_model: Vec<f64> = file.y.iter().map(|v| (v - o.mean) / o.std).collect();
         let fitted = match file.surrogate {
@@ -496,6 +497,15 @@ impl Model {
                 )?)
             }
         };
+        let (bound, with_priors) = match &fitted {
+            Fitted::Vhgp(v) => (v.bound(), v.bound_with_priors()),
+            Fitted::Gp(g) => (g.evidence(), g.evidence_with_priors()),
+        };
+        if !(bound.is_finite() && with_priors.is_finite()) {
+            return Err(ModelError::Inconsistent(format!(
+                "these hyperparameters give a non-finite bound ({bound}, {with_priors} with the priors)"
+            )));
+        }
         Ok(Model {
             parameters: file.parameters,
             bounds: file.bounds,
@@ -572,6 +582,30 @@ fn standardization(y: &[f64]) -> OutputTransform {
     }
 }
 
+/// Every log-normal needs a finite mean and a positive finite std (eq. 18
+/// divides by it).
+fn check_priors(priors: &Priors) -> Result<(), ModelError> {
+    let Some(h) = priors.hyper() else {
+        return Ok(());
+    };
+    let named = [
+        ("kf_variance", h.kf_variance),
+        ("kf_lengthscale", h.kf_lengthscale),
+        ("kg_variance", h.kg_variance),
+        ("kg_lengthscale", h.kg_lengthscale),
+        ("noise_level", h.noise_level),
+    ];
+    for (name, p) in named {
+        if !(p.mean.is_finite() && p.std.is_finite() && p.std > 0.0) {
+            return Err(ModelError::Inconsistent(format!(
+                "priors.{name}: mean {} and std {} must be finite, std positive",
+                p.mean, p.std
+            )));
+        }
+    }
+    Ok(())
+}
+
 fn check_space(
     parameters: &[String],
     bounds: &[(f64, f64)],
@@ -596,7 +630,8 @@ fn check_space(
         });
     }
     for (name, &(lower, upper)) in parameters.iter().zip(bounds) {
-        if !(lower.is_finite() && upper.is_finite() && lower < upper) {
+        if !(lower.is_finite() && upper.is_finite() && lower < upper && (upper - lower).is_finite())
+        {
             return Err(ModelError::Bounds {
                 name: name.clone(),
                 lower,
