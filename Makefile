@@ -151,7 +151,7 @@ fuzz:
 	for t in $(FUZZ_TARGETS); do \
 	    mkdir -p tests/fuzz/corpus/$$t; \
 	    $(CARGO) +nightly fuzz run $$t --fuzz-dir tests/fuzz tests/fuzz/corpus/$$t tests/fuzz/seeds/$$t \
-	        -- -max_total_time=$(FUZZ_TIME) -rss_limit_mb=2048 -timeout=10 || exit 1; \
+	        -- -max_total_time=$(FUZZ_TIME) -rss_limit_mb=2048 -timeout=10 -dict=tests/fuzz/dicts/$$t.dict || exit 1; \
 	done
 
 # What CI does: build the targets on stable, without instrumentation, in
