@@ -145,6 +145,8 @@ pub enum ModelError {
     Serialize(serde_json::Error),
     #[error("inconsistent model file: {0}")]
     Inconsistent(String),
+    #[error("bounds {0:?}: expected lo:hi,lo:hi,… with two numbers per parameter")]
+    BoundsSyntax(String),
 }
 
 /// The fitted surrogate.
@@ -544,11 +546,7 @@ pub fn bounds_from_data(x: &[Vec<f64>]) -> Vec<(f64, f64)> {
 pub fn parse_bounds(text: &str) -> Result<Vec<(f64, f64)>, ModelError> {
     text.split(',')
         .map(|pair| {
-            let bad = || {
-                ModelError::Inconsistent(format!(
-                    "bounds {pair:?}: expected lo:hi with two numbers"
-                ))
-            };
+            let bad = || ModelError::BoundsSyntax(pair.to_owned());
             let (lo, hi) = pair.split_once(':').ok_or_else(bad)?;
             let lo: f64 = lo.trim().parse().map_err(|_| bad())?;
             let hi: f64 = hi.trim().parse().map_err(|_| bad())?;

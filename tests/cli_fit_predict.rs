@@ -204,3 +204,27 @@ fn unknown_surrogate_and_priors_are_refused() {
         stderr(&o)
     );
 }
+
+#[test]
+fn malformed_bounds_are_refused_naming_the_pair() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let data = dir.path().join("data.csv");
+    write(&data, &evaluations());
+    let d = data.to_str().expect("utf-8 path");
+    let model = dir.path().join("m.json");
+    let m = model.to_str().expect("utf-8 path");
+    for bounds in ["0:1,0-2", "0:1,a:2", "0:1"] {
+        let o = vbo(&[
+            "fit", "--data", d, "--params", "a,b", "--bounds", bounds, "--out", m,
+        ]);
+        let e = stderr(&o);
+        assert!(!o.status.success(), "{bounds}: {e}");
+        assert!(!e.contains("inconsistent model file"), "{bounds}: {e}");
+        assert!(e.contains("bounds"), "{bounds}: {e}");
+    }
+    let o = vbo(&[
+        "fit", "--data", d, "--params", "a,b", "--bounds", "0:1,0-2", "--out", m,
+    ]);
+    assert!(stderr(&o).contains("\"0-2\""), "{}", stderr(&o));
+    assert!(!model.exists());
+}
