@@ -253,7 +253,10 @@ fn attempt(
 
 /// `selection_trials.csv`: each κ selection run `scenario.selection_trials`
 /// times with fresh random streams (after the run's own), one row per trial:
-/// `kappa`, `trial`, the parameters, `cost`, the objective's extra columns.
+/// `kappa`, `trial`, the parameters, `cost`, `failure`, the objective's
+/// extra columns. These trials measure the selections rather than search,
+/// so a failed one is recorded (no cost, its reason in `failure`) whatever
+/// the failure policy: rerunning the same streams would fail the same way.
 fn confirm_selections(
     scenario: &Scenario,
     objective: &dyn Objective,
@@ -263,19 +266,29 @@ fn confirm_selections(
     let mut header = vec!["kappa".to_owned(), "trial".to_owned()];
     header.extend(scenario.parameter_names());
     header.push("cost".to_owned());
+    header.push(crate::journal::FAILURE.to_owned());
     header.extend(objective.extra_columns());
-    let mut text = format!("{}\n", header.join(","));
+    let mut text = crate::journal::csv_line(&header);
     let repeat = scenario.selection_trials;
+    let extras = objective.extra_columns().len();
     for (k, s) in selections.iter().enumerate() {
         for r in 0..repeat {
             let index = scenario.trials() + k * repeat + r;
-            let trial = run_trial(objective, seed, index, &s.theta)?;
             let mut row = vec![s.kappa.to_string(), (r + 1).to_string()];
             row.extend(s.theta.iter().map(|v| v.to_string()));
-            row.push(trial.cost.to_string());
-            row.extend(trial.extras);
-            text.push_str(&row.join(","));
-            text.push('\n');
+            match attempt(objective, seed, index, &s.theta) {
+                Ok(trial) => {
+                    row.push(trial.cost.to_string());
+                    row.push(String::new());
+                    row.extend(trial.extras);
+                }
+                Err(e) => {
+                    row.push(String::new());
+                    row.push(crate::journal::reason(&e.to_string()));
+                    row.extend(vec![String::new(); extras]);
+                }
+            }
+            text.push_str(&crate::journal::csv_line(&row));
         }
     }
     Ok(text)

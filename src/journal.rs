@@ -232,7 +232,7 @@ fn one_line(text: &str) -> String {
 
 /// A failure's reason on one line, and never empty (an empty `failure`
 /// means success).
-fn reason(text: &str) -> String {
+pub(crate) fn reason(text: &str) -> String {
     let line = one_line(text);
     if line.trim().is_empty() {
         "failed".to_owned()
@@ -242,7 +242,7 @@ fn reason(text: &str) -> String {
 }
 
 /// One CSV record with a trailing newline (quoting where needed).
-fn csv_line(fields: &[String]) -> String {
+pub(crate) fn csv_line(fields: &[String]) -> String {
     let quoted: Vec<String> = fields
         .iter()
         .map(|f| {

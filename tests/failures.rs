@@ -341,3 +341,32 @@ fn a_trial_run_by_hand_can_be_recorded_as_failed() {
         "iteration,phase,x,cost,failure\n1,manual,0.25,1.5,\n2,manual,0.5,,the rig faulted\n"
     );
 }
+
+#[test]
+fn failed_confirmation_trials_are_recorded_not_fatal() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut s = scenario(0.3, "");
+    s.selection_trials = 20;
+    s.phases[1].count = 1;
+    // The search itself must not fail for this check: stop at the first
+    // failure, resume until done; the confirmation never stops the run.
+    let mut resume = false;
+    while let Err(e) = run(&s, dir.path(), resume) {
+        assert!(matches!(e, ExperimentError::Stopped { .. }), "{e}");
+        resume = true;
+    }
+    let csv = text(&dir.path().join("selection_trials.csv"));
+    let mut lines = csv.lines();
+    assert_eq!(lines.next(), Some("kappa,trial,x,cost,failure"));
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 20);
+    let failed: Vec<&Vec<&str>> = rows.iter().filter(|r| !r[4].is_empty()).collect();
+    assert!(!failed.is_empty(), "rate 0.3 over 20 trials");
+    assert!(failed
+        .iter()
+        .all(|r| r[3].is_empty() && r[4].contains("injected")));
+    assert!(rows
+        .iter()
+        .filter(|r| r[4].is_empty())
+        .all(|r| r[3].parse::<f64>().is_ok_and(f64::is_finite)));
+}

@@ -314,7 +314,7 @@ fn each_selection_gets_its_fresh_trials_when_asked() {
     run_file(&toml, &out, 4, false);
     let csv = read(&out.join("selection_trials.csv"));
     let lines: Vec<&str> = csv.lines().collect();
-    assert_eq!(lines[0], "kappa,trial,x,cost");
+    assert_eq!(lines[0], "kappa,trial,x,cost,failure");
     assert_eq!(lines.len(), 1 + 2 * 3);
     let selections = read(&out.join("selections.csv"));
     let averse_x = selections
@@ -330,7 +330,7 @@ fn each_selection_gets_its_fresh_trials_when_asked() {
     // Three different noisy costs for one policy.
     let costs: Vec<&str> = lines[1..4]
         .iter()
-        .map(|l| l.rsplit(',').next().expect("cost"))
+        .map(|l| l.split(',').nth(3).expect("cost"))
         .collect();
     assert!(costs[0] != costs[1] && costs[1] != costs[2], "{costs:?}");
 }

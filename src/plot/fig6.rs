@@ -65,7 +65,7 @@ fn trials_of(t: &Table) -> Result<Vec<(f64, bool)>, PlotError> {
 
 /// Reads the trials CSV and the optional baseline CSV.
 pub fn load(trials: &Path, baseline: Option<&Path>) -> Result<Fig6, PlotError> {
-    let t = Table::read(trials)?;
+    let t = Table::read(trials)?.without_blank("cost")?;
     t.numbers("trial")?;
     let kappas = t.numbers("kappa")?;
     let outcomes = trials_of(&t)?;
