@@ -173,12 +173,13 @@ pub fn run(
             }
             Err(source) => {
                 let cost = optimizer.fail(theta)?;
+                let reason = source.to_string();
                 journal.append(&Row {
                     iteration,
                     phase: suggestion.phase.to_owned(),
                     theta: theta.clone(),
                     cost,
-                    failure: Some(source.to_string()),
+                    failure: Some(reason.clone()),
                     extras: vec![String::new(); extras],
                 })?;
                 if scenario.failures == FailurePolicy::Stop {
@@ -191,7 +192,7 @@ pub fn run(
                     iteration,
                     total,
                     phase: suggestion.phase,
-                    reason: source.to_string(),
+                    reason,
                 });
             }
         }
