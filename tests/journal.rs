@@ -256,3 +256,55 @@ fn every_phase_a_scenario_can_name_is_a_journal_phase() {
     }
     assert!(vbo::experiment::journal::PHASES.contains(&vbo::optimizer::RETRY));
 }
+
+/// Issue #18 item 1: an observe waits for another observe's lock and, when
+/// the holder keeps it past the patience, gives up with `Busy` naming the
+/// holder; a run's lock is refused at once, without waiting.
+#[test]
+fn an_observe_gives_up_on_a_lock_held_too_long_and_names_the_holder() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let held = RunLock::acquire(dir.path(), Holder::Observe).expect("first lock");
+    let start = std::time::Instant::now();
+    let err = RunLock::wait(
+        dir.path(),
+        Holder::Observe,
+        std::time::Duration::from_secs(1),
+    )
+    .expect_err("the lock is held");
+    assert!(
+        start.elapsed() >= std::time::Duration::from_secs(1),
+        "it waited"
+    );
+    match &err {
+        JournalError::Busy {
+            holder, seconds, ..
+        } => {
+            assert!(holder.contains("vbo observe"), "{holder}");
+            assert!(holder.contains(&std::process::id().to_string()), "{holder}");
+            assert_eq!(*seconds, 1);
+        }
+        other => panic!("expected Busy, got {other:?}"),
+    }
+    assert!(
+        err.to_string().contains("still in use by vbo observe"),
+        "{err}"
+    );
+    drop(held);
+    RunLock::wait(
+        dir.path(),
+        Holder::Observe,
+        std::time::Duration::from_secs(1),
+    )
+    .expect("free once the holder is gone");
+
+    // Locked, not Busy: refused without waiting out the patience.
+    let run = RunLock::acquire(dir.path(), Holder::Run).expect("run lock");
+    let err = RunLock::wait(
+        dir.path(),
+        Holder::Observe,
+        std::time::Duration::from_secs(600),
+    )
+    .expect_err("a run holds it");
+    assert!(matches!(err, JournalError::Locked { .. }), "{err:?}");
+    drop(run);
+}

@@ -390,6 +390,58 @@ fn pendulum_with(dir: &Path, settings: &str) -> PathBuf {
     toml
 }
 
+/// The 1-based line of the first `key = …` in `toml`.
+fn key_line(toml: &Path, key: &str) -> usize {
+    read_text(toml)
+        .lines()
+        .position(|l| l.split('=').next().is_some_and(|k| k.trim() == key))
+        .expect("the key is written")
+        + 1
+}
+
+/// uBot settings out of their physical range are refused by `vbo eval`
+/// with the key's own line (in `[objective]` and in a motor's own table)
+/// and a short number, before any episode runs.
+#[test]
+fn ubot_settings_out_of_range_are_refused_at_the_keys_line() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let base = read_text(&scenario("fig6-ubot.toml"));
+    let motor = "\n[objective.shoulder_motor]\nsupply_voltage = 1e300\n\
+                 torque_constant = 0.0302\nresistance = 0.6\ngear_ratio = 400.0\nefficiency = 0.6\n";
+    for (setting, key, leaf, table) in [
+        ("gravity = 1e300", "gravity", "gravity", ""),
+        ("horizon = 1e-300", "horizon", "horizon", ""),
+        (
+            "failure_cost = 5.0",
+            "shoulder_motor.supply_voltage",
+            "supply_voltage",
+            motor,
+        ),
+    ] {
+        let text = base.replacen(
+            "kind = \"ubot\"\n",
+            &format!("kind = \"ubot\"\n{setting}\n{table}"),
+            1,
+        );
+        let toml = dir.path().join("ubot.toml");
+        std::fs::write(&toml, text).expect("write");
+        let o = vbo()
+            .arg("eval")
+            .arg(&toml)
+            .args(["--at", "8,9,4"])
+            .output()
+            .expect("eval");
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{setting}: {err}");
+        assert!(err.contains(key), "{setting}: {err}");
+        assert!(
+            err.contains(&format!("ubot.toml:{}:", key_line(&toml, leaf))),
+            "{setting}: the key's own line: {err}"
+        );
+        assert!(!err.contains("000000000000"), "a 300-digit number: {err}");
+    }
+}
+
 fn eval(toml: &Path) -> Output {
     vbo()
         .arg("eval")
@@ -416,7 +468,13 @@ fn pendulum_settings_that_aborted_ode_are_refused_with_key_and_line() {
             err.contains("`objective`") && err.contains(&format!("`{name}`")),
             "{setting}: {err}"
         );
-        assert!(err.contains("pendulum.toml:"), "{err}");
+        assert!(
+            err.contains(&format!(
+                "pendulum.toml:{}:",
+                key_line(&dir.path().join("pendulum.toml"), name)
+            )),
+            "the key's own line: {err}"
+        );
         assert!(!err.contains("000000000000"), "a 300-digit number: {err}");
     }
     // The corners of the accepted ranges run (or fail as a trial), never
@@ -509,19 +567,38 @@ fn a_closed_stdout_ends_quietly_and_the_files_are_written() {
     assert!(!stderr(&out).contains("panicked"));
     assert!(dir.path().join("selections.csv").exists());
 
-    let mut child = vbo()
-        .arg("study")
-        .arg(scenario("fig1-synthetic-vbo.toml"))
-        .args(["--seeds", "1", "--methods", "random", "--out"])
-        .arg(dir.path().join("study"))
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn study");
-    drop(child.stdout.take());
-    let out = child.wait_with_output().expect("study");
-    assert!(out.status.success(), "{:?}: {}", out.status, stderr(&out));
-    assert!(dir.path().join("study/summary.csv").exists());
+    // `vbo study` reports on stderr only, so its closed stdout is never
+    // written; the other commands that print a table are.
+    for args in [
+        vec!["select", "--kappa", "2,0,-2", "--model"],
+        vec!["suggest", "--scenario"],
+    ] {
+        let mut command = vbo();
+        command.args(&args);
+        if args[0] == "select" {
+            command.arg(dir.path().join("model.json"));
+        } else {
+            command
+                .arg(scenario("fig1-synthetic-vbo.toml"))
+                .arg("--data")
+                .arg(dir.path().join("evaluations.csv"));
+        }
+        let mut child = command
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("spawn");
+        drop(child.stdout.take());
+        let out = child.wait_with_output().expect(args[0]);
+        assert!(
+            out.status.success(),
+            "{}: {:?}: {}",
+            args[0],
+            out.status,
+            stderr(&out)
+        );
+        assert!(!stderr(&out).contains("panicked"), "{}", args[0]);
+    }
 }
 
 /// `x,cost` rows of a smooth noisy-looking 1-D function.

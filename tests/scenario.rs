@@ -225,6 +225,20 @@ fn duplicate_and_reserved_names() {
     bad("name = \"b\"", "name = \"cost\"", "reserved", None);
 }
 
+/// Issue #18: a parameter name is a CSV column header, so one with a comma
+/// or a quote (which would write a malformed header) is refused at its line.
+#[test]
+fn a_parameter_name_that_would_break_the_csv_header_is_refused() {
+    for name in ["x,y", "x\\\"y", "x y"] {
+        bad(
+            "name = \"b\"",
+            &format!("name = \"{name}\""),
+            "is not a name",
+            Some(12),
+        );
+    }
+}
+
 #[test]
 fn first_phase_must_be_random() {
     bad(

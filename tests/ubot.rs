@@ -409,10 +409,175 @@ fn physically_absurd_settings_are_refused_naming_the_key() {
         );
         let message = err.to_string();
         assert!(message.contains(key), "{message}");
+        assert!(
+            !message.contains("000000000000"),
+            "a 300-digit number: {message}"
+        );
         let mut rng = ChaCha8Rng::seed_from_u64(0);
         assert!(run_episode(&s, &[2.0; 3], &mut rng).is_err());
     }
     assert!(d.check().is_ok());
+}
+
+/// The setting `key` of `s`, by its TOML key (as `UbotError::Setting`
+/// names it).
+fn setting<'s>(s: &'s mut UbotSettings, key: &str) -> &'s mut f64 {
+    if let Some((motor, field)) = key.split_once('.') {
+        let m = match motor {
+            "wheel_motor" => &mut s.wheel_motor,
+            "shoulder_motor" => &mut s.shoulder_motor,
+            "lateral_motor" => &mut s.lateral_motor,
+            "elbow_motor" => &mut s.elbow_motor,
+            _ => panic!("no motor {motor}"),
+        };
+        return match field {
+            "supply_voltage" => &mut m.supply_voltage,
+            "torque_constant" => &mut m.torque_constant,
+            "resistance" => &mut m.resistance,
+            "gear_ratio" => &mut m.gear_ratio,
+            "efficiency" => &mut m.efficiency,
+            _ => panic!("no motor field {field}"),
+        };
+    }
+    if let Some(i) = key
+        .strip_prefix("lqr_state_weights[")
+        .and_then(|rest| rest.strip_suffix(']'))
+    {
+        return &mut s.lqr_state_weights[i.parse::<usize>().expect("index")];
+    }
+    match key {
+        "dt" => &mut s.dt,
+        "horizon" => &mut s.horizon,
+        "failure_cost" => &mut s.failure_cost,
+        "energy_weight" => &mut s.energy_weight,
+        "failure_tilt" => &mut s.failure_tilt,
+        "impact_momentum_mean" => &mut s.impact_momentum_mean,
+        "impact_momentum_std" => &mut s.impact_momentum_std,
+        "impact_pad_stiffness" => &mut s.impact_pad_stiffness,
+        "impact_pad_damping" => &mut s.impact_pad_damping,
+        "arm_spread" => &mut s.arm_spread,
+        "hinge_friction" => &mut s.hinge_friction,
+        "friction_spread" => &mut s.friction_spread,
+        "wheel_friction" => &mut s.wheel_friction,
+        "wheel_backlash" => &mut s.wheel_backlash,
+        "tire_mu" => &mut s.tire_mu,
+        "tire_slip" => &mut s.tire_slip,
+        "pitch_noise" => &mut s.pitch_noise,
+        "rate_noise" => &mut s.rate_noise,
+        "hold_gain" => &mut s.hold_gain,
+        "hold_damping" => &mut s.hold_damping,
+        "retract_gain" => &mut s.retract_gain,
+        "retract_damping" => &mut s.retract_damping,
+        "lqr_torque_weight" => &mut s.lqr_torque_weight,
+        "yaw_damping" => &mut s.yaw_damping,
+        "gravity" => &mut s.gravity,
+        _ => panic!("no setting {key}"),
+    }
+}
+
+/// Every range-checked setting by its TOML key, the motors' last.
+fn ranged() -> Vec<String> {
+    let motors = [
+        "wheel_motor",
+        "shoulder_motor",
+        "lateral_motor",
+        "elbow_motor",
+    ];
+    let fields = [
+        "supply_voltage",
+        "torque_constant",
+        "resistance",
+        "gear_ratio",
+        "efficiency",
+    ];
+    let motor_keys = motors
+        .iter()
+        .flat_map(|m| fields.iter().map(move |f| format!("{m}.{f}")));
+    SCALARS
+        .iter()
+        .map(|k| k.to_string())
+        .chain(motor_keys)
+        .collect()
+}
+
+/// The range-checked settings that are plain numbers.
+const SCALARS: [&str; 29] = [
+    "dt",
+    "horizon",
+    "failure_cost",
+    "energy_weight",
+    "failure_tilt",
+    "impact_momentum_mean",
+    "impact_momentum_std",
+    "impact_pad_stiffness",
+    "impact_pad_damping",
+    "arm_spread",
+    "hinge_friction",
+    "friction_spread",
+    "wheel_friction",
+    "wheel_backlash",
+    "tire_mu",
+    "tire_slip",
+    "pitch_noise",
+    "rate_noise",
+    "hold_gain",
+    "hold_damping",
+    "retract_gain",
+    "retract_damping",
+    "lqr_state_weights[0]",
+    "lqr_state_weights[1]",
+    "lqr_state_weights[2]",
+    "lqr_state_weights[3]",
+    "lqr_torque_weight",
+    "yaw_damping",
+    "gravity",
+];
+
+/// Issue #18 item 8: no setting that passes validation reaches an ODE
+/// abort. Every setting is put far outside its range; the check then names
+/// them one by one with their ranges (so the test follows the code's
+/// ranges, not a copy), and an episode runs at each end of each range, the
+/// other settings at their defaults: it returns an episode with a finite
+/// cost or an error, instead of killing the process.
+#[test]
+fn every_setting_at_either_end_of_its_range_runs_or_errs_but_never_aborts() {
+    let defaults = UbotSettings::default();
+    let mut probe = defaults.clone();
+    let keys = ranged();
+    for key in &keys {
+        *setting(&mut probe, key) = 1e300;
+    }
+    let mut ranges = Vec::new();
+    loop {
+        match probe.check() {
+            Ok(()) => break,
+            Err(UbotError::Setting {
+                key,
+                rule: vbo::sim::ubot::Rule::Range { low, high, .. },
+                ..
+            }) => {
+                *setting(&mut probe, key) = *setting(&mut defaults.clone(), key);
+                ranges.push((key, low, high));
+            }
+            Err(e) => panic!("{e}"),
+        }
+    }
+    assert_eq!(ranges.len(), keys.len(), "{ranges:?}");
+    for (key, low, high) in ranges {
+        for end in [low, high] {
+            let mut s = defaults.clone();
+            // A short horizon keeps the slow end (dt = 1e-5 s) quick,
+            // except where the horizon itself is probed.
+            if key != "horizon" {
+                s.horizon = 0.5;
+            }
+            *setting(&mut s, key) = end;
+            let mut rng = ChaCha8Rng::seed_from_u64(0);
+            if let Ok(e) = run_episode(&s, &[8.0, 9.0, 4.0], &mut rng) {
+                assert!(e.cost.is_finite(), "{key} = {end:?}: cost {}", e.cost);
+            }
+        }
+    }
 }
 
 /// The contact layer on its own: a ball dropped on the floor comes to rest

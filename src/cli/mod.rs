@@ -109,8 +109,47 @@ pub(crate) fn output(path: Option<&PathBuf>) -> anyhow::Result<Box<dyn std::io::
         Some(p) => {
             Box::new(std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?)
         }
-        None => Box::new(std::io::stdout().lock()),
+        None => Box::new(QuietStdout {
+            out: std::io::stdout().lock(),
+            closed: false,
+        }),
     })
+}
+
+/// Stdout that, once its reader has gone (`vbo select … | head -1`),
+/// drops the rest of the table instead of failing the command: what was
+/// computed and saved stays, only the unread text is lost, as with [`say!`].
+struct QuietStdout {
+    out: std::io::StdoutLock<'static>,
+    closed: bool,
+}
+
+impl std::io::Write for QuietStdout {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        if self.closed {
+            return Ok(buf.len());
+        }
+        match self.out.write(buf) {
+            Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => {
+                self.closed = true;
+                Ok(buf.len())
+            }
+            other => other,
+        }
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        if self.closed {
+            return Ok(());
+        }
+        match self.out.flush() {
+            Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => {
+                self.closed = true;
+                Ok(())
+            }
+            other => other,
+        }
+    }
 }
 
 /// Parses the command line and runs the command.

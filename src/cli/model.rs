@@ -191,7 +191,7 @@ pub(crate) fn predict(args: PredictArgs) -> anyhow::Result<()> {
             )?;
         }
         None => vbo::experiment::dataset::write_predictions(
-            std::io::stdout().lock(),
+            output(None)?,
             model.parameters(),
             &points,
             &predictions,

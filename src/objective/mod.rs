@@ -43,7 +43,7 @@ pub enum ObjectiveError {
         theta: Vec<f64>,
         expected: usize,
     },
-    #[error("policy {theta:?} is invalid for {objective}: value {index} = {value} is outside [{low}, {high}]")]
+    #[error("policy {theta:?} is invalid for {objective}: value {index} = {value:?} is outside [{low:?}, {high:?}]")]
     OutsideDomain {
         objective: &'static str,
         theta: Vec<f64>,
@@ -85,6 +85,22 @@ pub enum ObjectiveError {
     #[cfg(feature = "sim")]
     #[error("ubot failed: {0}")]
     Ubot(#[source] UbotError),
+}
+
+impl ObjectiveError {
+    /// The key of the setting this error is about, when it is one (as the
+    /// scenario file spells it below `[objective]`), so a scenario error can
+    /// point at the key's own line.
+    pub fn setting_key(&self) -> Option<&'static str> {
+        match self {
+            Self::FailureRate { .. } => Some("failure_rate"),
+            #[cfg(feature = "sim")]
+            Self::Pendulum(PendulumError::Setting { name, .. }) => Some(name),
+            #[cfg(feature = "sim")]
+            Self::Ubot(UbotError::Setting { key, .. }) => Some(key),
+            _ => None,
+        }
+    }
 }
 
 /// One trial's outcome: the cost and any extra columns (after `cost` in the

@@ -230,6 +230,45 @@ impl Validator<'_> {
         self.text[..end].matches('\n').count() + 1
     }
 
+    /// The line of an objective setting's key (`mass`, or
+    /// `shoulder_motor.supply_voltage` written inline or in its own
+    /// `[objective.shoulder_motor]` table), searched from the objective's
+    /// table to the next table that is not part of it; the objective's own
+    /// line when the key is not written (a default out of range).
+    fn objective_key_line(&self, objective: Range<usize>, key: Option<&str>) -> usize {
+        let start_line = self.line(objective);
+        let Some(key) = key else {
+            return start_line;
+        };
+        let (table, leaf) = match key.rsplit_once('.') {
+            Some((table, leaf)) => (Some(table), leaf),
+            None => (None, key),
+        };
+        let assigns = |line: &str, name: &str| {
+            line.strip_prefix(name)
+                .is_some_and(|rest| rest.trim_start().starts_with('='))
+        };
+        let mut in_table = table.is_none();
+        for (index, raw) in self.text.lines().enumerate().skip(start_line - 1) {
+            let line = raw.trim();
+            if let Some(header) = line.strip_prefix('[') {
+                let name = header.trim_start_matches('[').trim_end_matches(']').trim();
+                if index + 1 > start_line && !name.starts_with("objective") {
+                    break;
+                }
+                in_table = match table {
+                    Some(table) => name == format!("objective.{table}"),
+                    None => name == "objective",
+                };
+                continue;
+            }
+            if (in_table && assigns(line, leaf)) || assigns(line, key) {
+                return index + 1;
+            }
+        }
+        start_line
+    }
+
     fn err<T>(
         &self,
         key: impl Into<String>,
@@ -360,7 +399,7 @@ impl Validator<'_> {
         let spec = raw.objective.into_inner();
         let objective = spec.build().map_err(|source| ScenarioError::Objective {
             origin: self.origin.to_owned(),
-            line: self.line(objective_span.clone()),
+            line: self.objective_key_line(objective_span.clone(), source.setting_key()),
             source,
         })?;
         check_parameters(objective.as_ref(), settings.space().parameters()).map_err(|source| {

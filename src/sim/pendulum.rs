@@ -141,7 +141,7 @@ pub enum PendulumError {
     PolicyLength(usize),
     #[error("policy parameter {name} = {value} is not finite")]
     PolicyNotFinite { name: &'static str, value: f64 },
-    #[error("policy parameter {name} = {value} s is outside [{}, {}] s", SWITCH_BOUNDS[0], SWITCH_BOUNDS[1])]
+    #[error("policy parameter {name} = {value:?} s is outside [{}, {}] s", SWITCH_BOUNDS[0], SWITCH_BOUNDS[1])]
     PolicyOutOfBounds { name: &'static str, value: f64 },
     #[error("maximum torque {0} N m is not finite")]
     TorqueNotFinite(f64),

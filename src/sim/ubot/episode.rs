@@ -91,6 +91,17 @@ const RELEASE_TIMEOUT: f64 = 3.0;
 const TRUNK_STIFFNESS: f64 = 500.0;
 const TRUNK_DAMPING: f64 = 10.0;
 
+/// A body speed (m/s) no uBot episode comes near (the swinging ball peaks
+/// near 3 m/s): beyond it the world is running away numerically (a stiff
+/// motor at a coarse step grows each step by orders of magnitude), and one
+/// more ODE step could overflow a quaternion, which ODE answers by
+/// aborting the whole process (`dxNormalize4`). Checked before every step.
+const MAX_SPEED: f64 = 1e3;
+
+/// The spin (rad/s) bound of [`MAX_SPEED`]'s check; the wheels turn at
+/// tens of rad/s.
+const MAX_SPIN: f64 = 1e4;
+
 /// What changes from step to step while an episode runs.
 struct Progress {
     /// Seconds since release.
@@ -495,12 +506,29 @@ impl<'a> Episode<'a> {
         Ok(drives)
     }
 
-    /// Steps the world by dt and clears the step's contacts.
+    /// Steps the world by dt and clears the step's contacts; refuses to
+    /// step a world already running away (see [`MAX_SPEED`]).
     fn advance(&mut self, p: &mut Progress) -> Result<(), UbotError> {
+        self.check_motion(p)?;
         self.cw.world_mut().step(self.s.dt)?;
         self.cw.clear_contacts();
         p.step += 1;
         p.time += self.s.dt;
+        Ok(())
+    }
+
+    /// An error when any body moves faster than [`MAX_SPEED`] or spins
+    /// faster than [`MAX_SPIN`] (or not finitely).
+    fn check_motion(&self, p: &Progress) -> Result<(), UbotError> {
+        let w = self.cw.world();
+        let bodies = self.robot.parts.iter().map(|part| part.body);
+        let within = |v: [f64; 3], bound: f64| v.iter().all(|c| c.abs() <= bound);
+        let runaway = bodies.chain(self.ball.as_ref().map(|b| b.body)).any(|b| {
+            !within(w.linear_velocity(b), MAX_SPEED) || !within(w.angular_velocity(b), MAX_SPIN)
+        });
+        if runaway {
+            return Err(UbotError::Diverged { time: p.time });
+        }
         Ok(())
     }
 

@@ -10,7 +10,7 @@ use super::lqr::LqrError;
 pub enum UbotError {
     /// A setting of [`super::UbotSettings`] (or of a run) is outside the
     /// range the model is valid for.
-    #[error("invalid uBot setting {key} = {value}: {rule}")]
+    #[error("invalid uBot setting {key} = {value:?}: {rule}")]
     Setting {
         /// The TOML key (`shoulder_motor.supply_voltage` for a motor's).
         key: &'static str,
@@ -21,13 +21,18 @@ pub enum UbotError {
     #[error("invalid uBot policy: θ has {len} entries, the uBot policy has 3")]
     PolicyLength { len: usize },
     /// An entry of θ is outside the paper's box (or not a number).
-    #[error("invalid uBot policy: θ[{index}] = {value} is outside [{low}, {high}]")]
+    #[error("invalid uBot policy: θ[{index}] = {value:?} is outside [{low:?}, {high:?}]")]
     PolicyOutOfBox {
         index: usize,
         value: f64,
         low: f64,
         high: f64,
     },
+    /// The simulation ran away numerically (a body faster than 1 km/s or
+    /// spinning faster than 10⁴ rad/s): the settings make the model stiff
+    /// at this step size.
+    #[error("the uBot simulation diverged at t = {time:?} s (a body ran away numerically): the settings are too stiff for dt; lower dt or soften the motors")]
+    Diverged { time: f64 },
     #[error(transparent)]
     Sim(#[from] SimError),
     #[error("the balancer could not be designed: {0}")]
@@ -39,17 +44,17 @@ pub enum UbotError {
 pub enum Rule {
     /// Outside the physically sensible closed range `[low, high]` (unit
     /// `unit`) documented on the setting.
-    #[error("must be a number in [{low}, {high}] {unit}")]
+    #[error("must be a number in [{low:?}, {high:?}] {unit}")]
     Range {
         low: f64,
         high: f64,
         unit: &'static str,
     },
     /// The step must fit at least ten times into the horizon.
-    #[error("must be at most a tenth of the horizon ({horizon} s)")]
+    #[error("must be at most a tenth of the horizon ({horizon:?} s)")]
     StepOverHorizon { horizon: f64 },
     /// The initial tilt must be inside the failure set's boundary.
-    #[error("its magnitude must be below failure_tilt ({failure_tilt} rad)")]
+    #[error("its magnitude must be below failure_tilt ({failure_tilt:?} rad)")]
     TiltBeyondFailure { failure_tilt: f64 },
 }
 
