@@ -319,6 +319,17 @@ fn failure_settings_are_validated_by_name_and_line() {
     let flaky = base("").replace("two_minima\"", "two_minima\"\nfailure_rate = 1.5");
     let err = Scenario::parse(&flaky, "t.toml").expect_err("rate above 1");
     assert!(err.to_string().contains("failure_rate"), "{err}");
+    // The key's own line, and a huge rate in its short form.
+    let huge = base("").replace("two_minima\"", "two_minima\"\nfailure_rate = 1e300");
+    let line = huge
+        .lines()
+        .position(|l| l.starts_with("failure_rate"))
+        .expect("written")
+        + 1;
+    let err = Scenario::parse(&huge, "t.toml").expect_err("rate above 1");
+    let message = err.to_string();
+    assert!(message.contains(&format!("t.toml:{line}:")), "{message}");
+    assert!(message.contains("got 1e300"), "{message}");
 }
 
 #[test]

@@ -58,9 +58,9 @@ pub enum ObjectiveError {
         theta: Vec<f64>,
         cost: f64,
     },
-    #[error("{objective} failed: injected failure (failure_rate = {rate})")]
+    #[error("{objective} failed: injected failure (failure_rate = {rate:?})")]
     Injected { objective: &'static str, rate: f64 },
-    #[error("{objective} failed: failure_rate must be in [0, 1), got {rate}")]
+    #[error("{objective} failed: failure_rate must be in [0, 1), got {rate:?}")]
     FailureRate { objective: &'static str, rate: f64 },
     #[error("external failed: its trials are run by hand: use `vbo suggest` and `vbo observe`")]
     ByHand,
