@@ -33,7 +33,7 @@ FIG6_GRID_REPEAT ?= 20
 
 SOURCES := $(shell find src sys -name '*.rs') Cargo.toml Cargo.lock build.rs
 
-.PHONY: all test bench check check-ffi check-slurm fuzz fuzz-build paper fig1 fig2 fig3 fig4 fig6 fig6-landscape clean docs-numbers check-docs
+.PHONY: all test bench check check-ffi check-identical check-slurm fuzz fuzz-build paper fig1 fig2 fig3 fig4 fig6 fig6-landscape clean docs-numbers check-docs
 
 all: $(VBO)
 
@@ -58,6 +58,11 @@ bench:
 # slurm-wlm and munge if missing; everything else under target/slurm).
 check-slurm: $(VBO)
 	.ci/check-slurm
+
+# Outputs byte-identical to revision BEFORE (a refactor's proof): every
+# shipped scenario vbo run takes, seeds 1-3, release binaries of both.
+check-identical:
+	.ci/identical $(or $(BEFORE),$(error give BEFORE=REV))
 
 check:
 	$(CARGO) fmt --all --check
