@@ -278,6 +278,126 @@ fn suggest_formats_and_observe_records_the_slots_phase() {
     assert_eq!(journal_rows(&data)[4][1], "ei");
 }
 
+/// Values that start with a minus sign are values, not flags: with a box
+/// whose first parameter is negative, every `suggest --format args` line
+/// starts with `-`, and `observe --at "$AT"` (the value as its own word, as
+/// a shell passes it) must take it; so must `--kappa -2,2`, `eval --at` and
+/// `fit --bounds`.
+#[test]
+fn values_starting_with_a_minus_sign_are_taken_as_values() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let toml = dir.path().join("negative.toml");
+    std::fs::write(
+        &toml,
+        "name = \"negative\"\n[objective]\nkind = \"external\"\n\
+         [[parameters]]\nname = \"a\"\nlow = -1.0\nhigh = -0.5\n\
+         [[parameters]]\nname = \"b\"\nlow = 0.0\nhigh = 1.0\n\
+         [surrogate]\nkind = \"vhgp\"\nrestarts = 2\n\
+         [[phases]]\nkind = \"random\"\ncount = 4\n\
+         [[phases]]\nkind = \"ei\"\ncount = 2\n\
+         [acquisition]\nrestarts = 5\n[report]\nkappas = [0.0]\n",
+    )
+    .expect("scenario written");
+    let data = dir.path().join("trials.csv");
+    let observe = |at: &str, cost: f64| {
+        vbo([
+            "observe".as_ref(),
+            toml.as_os_str(),
+            "--data".as_ref(),
+            data.as_os_str(),
+            "--at".as_ref(),
+            at.as_ref(),
+            "--cost".as_ref(),
+            cost.to_string().as_ref(),
+        ])
+    };
+    // The costs: a bowl at (-0.7, 0.2), independent of what vbo computes.
+    let bowl = |at: &str| {
+        let v: Vec<f64> = at.split(',').map(|v| v.parse().expect("number")).collect();
+        (v[0] + 0.7).powi(2) + (v[1] - 0.2).powi(2)
+    };
+    for _ in 0..5 {
+        let at = ok(vbo([
+            "suggest".as_ref(),
+            toml.as_os_str(),
+            "--data".as_ref(),
+            data.as_os_str(),
+            "--format".as_ref(),
+            "args".as_ref(),
+        ]))
+        .trim()
+        .to_owned();
+        assert!(at.starts_with('-'), "a in [-1, -0.5]: {at}");
+        let o = observe(&at, bowl(&at));
+        assert!(o.status.success(), "--at {at}: {}", stderr(&o));
+        assert!(!stderr(&o).contains("manual"), "{}", stderr(&o));
+    }
+    // The issue's own form, a policy typed by hand: recorded as manual.
+    let o = observe("-0.7,0.2", 0.0);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rows = journal_rows(&data);
+    let phases: Vec<&str> = rows.iter().map(|r| r[1].as_str()).collect();
+    assert_eq!(
+        phases,
+        ["random", "random", "random", "random", "ei", "manual"]
+    );
+    assert_eq!(rows[5][2..5], ["-0.7", "0.2", "0"]);
+
+    let selections = ok(vbo([
+        "select".as_ref(),
+        "--scenario".as_ref(),
+        toml.as_os_str(),
+        "--data".as_ref(),
+        data.as_os_str(),
+        "--kappa".as_ref(),
+        "-2,2".as_ref(),
+    ]));
+    let kappas: Vec<&str> = selections
+        .lines()
+        .skip(1)
+        .filter_map(|l| l.split(',').next())
+        .collect();
+    assert_eq!(kappas, ["-2", "2"], "{selections}");
+
+    let model = dir.path().join("model.json");
+    let fit = vbo([
+        "fit".as_ref(),
+        "--data".as_ref(),
+        data.as_os_str(),
+        "--params".as_ref(),
+        "a,b".as_ref(),
+        "--bounds".as_ref(),
+        "-1:-0.5,0:1".as_ref(),
+        "--restarts".as_ref(),
+        "2".as_ref(),
+        "--out".as_ref(),
+        model.as_os_str(),
+    ]);
+    assert!(fit.status.success(), "{}", stderr(&fit));
+    let saved: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&model).expect("model.json")).expect("json");
+    assert_eq!(
+        saved["bounds"],
+        serde_json::json!([[-1.0, -0.5], [0.0, 1.0]]),
+        "--bounds as given, not the data's range"
+    );
+
+    // eval reads `-0.3` as the policy and refuses it for its box, not as
+    // an unknown flag.
+    let eval = vbo([
+        "eval".as_ref(),
+        repo("scenarios/fig1-synthetic-vbo.toml").as_os_str(),
+        "--at".as_ref(),
+        "-0.3".as_ref(),
+    ]);
+    assert!(!eval.status.success());
+    assert!(
+        stderr(&eval).contains("x = -0.3 is outside [0.0, 1.0]"),
+        "{}",
+        stderr(&eval)
+    );
+}
+
 /// The issue's person: 12 rounds on a noisy two-basin cost (two wells of
 /// equal depth at x = 0.25 and x = 0.75; the basin x < 0.5 quiet, the basin
 /// x > 0.5 loud), one trial failed; then `select --scenario` for κ = ±2

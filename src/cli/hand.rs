@@ -149,7 +149,7 @@ pub(crate) struct ObserveArgs {
         long,
         value_delimiter = ',',
         required = true,
-        allow_negative_numbers = true
+        allow_hyphen_values = true
     )]
     at: Vec<AtValue>,
     /// Its observed cost.

@@ -44,7 +44,7 @@ pub(crate) struct FitArgs {
     priors: Priors,
     /// Parameter bounds `lo:hi,lo:hi,…` (the unit box of model space);
     /// default: the range of the data.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     bounds: Option<String>,
     /// Random restarts of the evidence maximization (1 to 10000).
     #[arg(long, default_value_t = 10, value_parser = restarts_range())]
@@ -227,7 +227,7 @@ pub(crate) struct SelectArgs {
         long = "kappa",
         value_delimiter = ',',
         required_unless_present = "scenario",
-        allow_negative_numbers = true
+        allow_hyphen_values = true
     )]
     kappas: Vec<f64>,
     /// The seed: with --model, of the random restarts (default 0); with

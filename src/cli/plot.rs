@@ -76,7 +76,7 @@ pub(crate) enum PlotCommand {
         selections: PathBuf,
         /// Maximum torques to use (N m), `--torque 3.4,4.6` or repeated;
         /// default: --draws draws of the scenario's distribution.
-        #[arg(long = "torque", value_delimiter = ',')]
+        #[arg(long = "torque", value_delimiter = ',', allow_hyphen_values = true)]
         torques: Vec<f64>,
         /// How many torques to draw when none is given (1 to 1000: one
         /// curve each).

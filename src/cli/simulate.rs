@@ -29,7 +29,7 @@ pub(crate) struct EvalArgs {
         long,
         value_delimiter = ',',
         required_unless_present = "fixed_arms",
-        allow_negative_numbers = true
+        allow_hyphen_values = true
     )]
     at: Vec<f64>,
     /// uBot only: run the baseline with the arms held fixed (the wheel LQR
@@ -103,7 +103,12 @@ pub(crate) struct RenderArgs {
     /// Which robot.
     robot: Robot,
     /// The policy θ = θ_left_pitch,θ_right_pitch,θ_lateral (each in [1, 15]).
-    #[arg(long, value_delimiter = ',', required = true)]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        required = true,
+        allow_hyphen_values = true
+    )]
     at: Vec<f64>,
     /// The seed of the episode's randomness (impact, arm start, friction).
     #[arg(long, default_value_t = 1)]

@@ -107,9 +107,9 @@ def test_a_journal_started_in_python_continues_with_the_cli(tmp_path, cli, exter
     nxt = suggested(cli, external, data, 5)
     assert opt.ask() == nxt
     cli("observe", "--scenario", external, "--data", data,
-        f"--at={nxt['a']},{nxt['b']}", "--cost", cost(nxt))
+        "--at", f"{nxt['a']},{nxt['b']}", "--cost", cost(nxt))
     cli("observe", "--scenario", external, "--data", data,
-        "--at=0.1,0.9", "--failed", "the rig faulted")
+        "--at", "0.1,0.9", "--failed", "the rig faulted")
 
     # The same optimizer picks up the two trials the CLI added...
     assert opt.ask() == suggested(cli, external, data, 5)
@@ -125,7 +125,7 @@ def test_a_journal_started_by_the_cli_continues_in_python(tmp_path, cli, externa
     for at in ("-0.5,0.5", "0.0,1.5", "0.5,1.0"):
         a, b = map(float, at.split(","))
         cli("observe", "--scenario", external, "--data", data,
-            f"--at={at}", "--cost", cost({"a": a, "b": b}))
+            "--at", at, "--cost", cost({"a": a, "b": b}))
     opt = vbo.Optimizer.from_scenario(external, journal=data, seed=2)
     assert opt.trials == 3
     params = opt.ask()
