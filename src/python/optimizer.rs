@@ -202,11 +202,17 @@ impl PyOptimizer {
         self.session.parameters().to_vec()
     }
 
+    /// The seed the suggestions' random streams derive from (default 0; the
+    /// command line's ``--seed`` defaults to 1). The journal does not
+    /// record it: continue a journal with the seed that started it, or the
+    /// suggestions differ without a warning.
     #[getter]
     fn seed(&self) -> u64 {
         self.session.optimizer().seed()
     }
 
+    /// The journal's path (the ``evaluations.csv`` the trials are appended
+    /// to), or None when the trials are kept in memory only.
     #[getter]
     fn journal(&self) -> Option<PathBuf> {
         self.session.journal().map(PathBuf::from)

@@ -3,7 +3,7 @@
 from collections.abc import Mapping, Sequence
 from os import PathLike
 from pathlib import Path
-from typing import Literal, TypedDict, Union
+from typing import Literal, TypedDict, Union, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -79,6 +79,14 @@ class Optimizer:
     the trials before them, so the same journal and seed give the same
     suggestion here and from `vbo suggest --seed`.
 
+    The seed defaults to 0 here (as in the issue's API) but to 1 on the
+    command line (`vbo suggest`, `observe`, `run`, `select --scenario`).
+    The journal does not record it, so nothing warns when the two differ:
+    the suggestions are simply other ones, and `vbo observe` records a
+    policy `ask()` gave as `manual` (with a note on stderr), because it
+    is not the suggestion it recomputes for that slot. Pass the same seed
+    on both sides (`seed=1` here, or `--seed 0` there).
+
     Errors raise `ValueError` (input refused: settings, a policy outside
     the box or with unknown names, a non-finite cost, a journal of other
     parameters), `OSError` (a file cannot be read or written, the folder
@@ -107,7 +115,8 @@ class Optimizer:
         optimizer goes on with it. The surrogate and acquisition use the
         paper's settings (10 and 25 restarts, 80 Gauss-Hermite nodes); a
         failed trial is left out of the model. For other settings use a
-        scenario file and `from_scenario`.
+        scenario file and `from_scenario`. `seed` (default 0; the command
+        line's `--seed` defaults to 1): see the class docstring.
         """
     @staticmethod
     def from_scenario(
@@ -115,10 +124,19 @@ class Optimizer:
     ) -> Optimizer:
         """An optimizer with a scenario file's settings (parameters,
         constraints, surrogate, phases, acquisition, failure policy). Its
-        objective is not run: you run the trials."""
-    def ask(self) -> dict[str, float]:
+        objective is not run: you run the trials. `seed` defaults to 0,
+        the command line's `--seed` to 1 (see the class docstring)."""
+    @overload
+    def ask(self, n: None = None) -> dict[str, float]:
         """The next policy to try, by parameter name (fits the surrogate
         and maximizes the acquisition for model-based phases)."""
+    @overload
+    def ask(self, n: int) -> list[dict[str, float]]:
+        """`n` policies to run at once, as a list. They stay `pending`
+        until `tell` (or `fail`) records each, in any order; while trials
+        are pending, the next `ask` believes them (each counts as a trial
+        that returned the model's predicted mean, and EI avoids it), so the
+        policies spread instead of piling up."""
     def tell(self, params: Mapping[str, float], cost: float) -> None:
         """Records the cost of a trial of `params`.
 
@@ -153,7 +171,14 @@ class Optimizer:
     def parameters(self) -> list[str]:
         """The parameter names, in the box's order."""
     @property
-    def seed(self) -> int: ...
+    def pending(self) -> list[dict[str, float]]:
+        """The policies `ask(n)` handed out and not yet told, by parameter
+        name, in the order they were handed out."""
+    @property
+    def seed(self) -> int:
+        """The seed the suggestions' random streams derive from (default 0;
+        the command line's `--seed` defaults to 1, and the journal does not
+        record it: see the class docstring)."""
     @property
     def journal(self) -> Path | None:
         """The journal's path, if the trials are kept in one."""
