@@ -69,7 +69,7 @@ pub use crate::optimizer::MAX_COST;
 
 /// The `phase` names vbo writes: the selection rules of a scenario's phases
 /// (`Selection::name`), `retry` (a failed policy tried again) and `manual`
-/// (`vbo observe`).
+/// (`vbo observe` of a policy other than the slot's suggestion).
 pub const PHASES: &[&str] = &[
     "random",
     "ei",

@@ -5,6 +5,9 @@
 //! package's Python side (re-exports, type stubs, `py.typed`) is in
 //! `src/python/vbo/`.
 //!
+//! `seed` defaults to 0 here and to 1 on the command line, and the journal
+//! does not record it (see [`crate::experiment::session`]).
+//!
 //! Errors become exceptions with the command line's message
 //! ([`exception`]); fits and acquisition maximizations run with the GIL
 //! released.
