@@ -494,26 +494,56 @@ fn a_person_runs_twelve_rounds_and_selects_by_risk() {
     );
 }
 
+/// The subcommands a `--help` lists under `Commands:` (clap's own `help`
+/// left out), so that a new command is checked without editing the test.
+fn commands(help: &str) -> Vec<String> {
+    help.lines()
+        .skip_while(|l| *l != "Commands:")
+        .skip(1)
+        .take_while(|l| !l.trim().is_empty())
+        .filter(|l| l.starts_with("  ") && !l.starts_with("   "))
+        .filter_map(|l| l.split_whitespace().next())
+        .filter(|c| *c != "help")
+        .map(str::to_owned)
+        .collect()
+}
+
 #[test]
 fn every_help_has_an_example_and_scenario_takes_both_forms() {
+    let top = ok(vbo(["--help"]));
+    assert!(top.contains("Example"), "vbo --help: {top}");
+    let listed = commands(&top);
     for command in [
-        "fit", "predict", "run", "select", "suggest", "observe", "eval", "render", "grid", "study",
-        "batch",
+        "fit", "predict", "run", "select", "suggest", "observe", "eval", "render", "grid", "plot",
+        "study", "batch",
     ] {
+        assert!(
+            listed.iter().any(|c| c == command),
+            "{command} in {listed:?}"
+        );
+    }
+    for command in &listed {
         let help = ok(vbo([command, "--help"]));
         assert!(help.contains("Example"), "vbo {command} --help: {help}");
     }
-    for plot in [
+    let plot = ok(vbo(["plot", "--help"]));
+    let plots = commands(&plot);
+    for figure in [
         "fig1",
         "fig2",
+        "landscape",
         "fig3",
         "fig4",
         "fig6",
-        "convergence",
+        "calibration",
         "model",
+        "convergence",
     ] {
-        let help = ok(vbo(["plot", plot, "--help"]));
-        assert!(help.contains("Example"), "vbo plot {plot} --help: {help}");
+        assert!(plots.iter().any(|c| c == figure), "{figure} in {plots:?}");
+    }
+    for figure in &plots {
+        let help = ok(vbo(["plot", figure, "--help"]));
+        assert!(help.contains("Example"), "vbo plot {figure} --help: {help}");
     }
     let toml = repo("scenarios/fig1-synthetic-vbo.toml");
     let positional = ok(vbo([

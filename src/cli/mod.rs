@@ -34,7 +34,14 @@ use study::{BatchArgs, StudyArgs};
 
 /// Risk-sensitive Bayesian policy search (Variational Bayesian Optimization).
 #[derive(Parser, Debug)]
-#[command(name = "vbo", version)]
+#[command(
+    name = "vbo",
+    version,
+    after_help = "Each command's --help has its own examples.\n\nExamples:\n  \
+    vbo run scenarios/fig1-synthetic-vbo.toml --seed 1 --out results/fig1-vbo\n  \
+    vbo select --model results/fig1-vbo/model.json --kappa 2,-2\n  \
+    vbo suggest scenarios/robot-external.toml --data trials.csv --format args"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -67,7 +74,12 @@ enum Command {
     Grid(GridArgs),
     /// Draw a figure (PNG + SVG, and the CSV behind it) from the files
     /// other commands wrote.
-    #[command(subcommand)]
+    #[command(
+        subcommand,
+        after_help = "Each figure's --help has its own example.\n\nExamples:\n  \
+    vbo plot convergence --run results/fig1-vbo --out results/convergence\n  \
+    vbo plot model --model results/fig1-vbo/model.json --data results/fig1-vbo/evaluations.csv --out results/fig1-model"
+    )]
     Plot(PlotCommand),
     /// Compare VBO, standard BO and random search over seeds (or, with
     /// --merge, combine the shards of `vbo batch`).
