@@ -263,5 +263,88 @@ fn plot_model_draws_one_two_and_three_parameters() {
             svg.contains("failed trials (1)"),
             "{d}-D: failures not marked"
         );
+        let fitted = Model::load(&model).expect("model.json");
+        plotted_model_layout(&fitted, &stem.with_extension("csv"));
+    }
+}
+
+/// The CSV `vbo plot model` wrote beside its figure: its layout per number
+/// of parameters, and its numbers, at a few of its points, the model's
+/// prediction there.
+fn plotted_model_layout(model: &Model, csv: &std::path::Path) {
+    let text = std::fs::read_to_string(csv).expect("plot csv");
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let number = |v: &str| v.parse::<f64>().expect("number");
+    let names = model.parameters();
+    let d = names.len();
+    // Cell centres lo + (hi − lo)(i + ½)/n, ascending: a grid over the box.
+    let centres = |values: &[f64], (lo, hi): (f64, f64)| {
+        let n = values.len() as f64;
+        for (i, v) in values.iter().enumerate() {
+            let want = lo + (hi - lo) * (i as f64 + 0.5) / n;
+            assert!(
+                (v - want).abs() < 1e-12,
+                "{d}-D: value {i} is {v}, not {want}"
+            );
+        }
+    };
+    // (policy, mean, std) of each row, then a few checked against predict.
+    let mut plotted: Vec<(Vec<f64>, f64, f64)> = Vec::new();
+    if d == 2 {
+        assert_eq!(
+            header,
+            [names[0].as_str(), names[1].as_str(), "mean", "std"]
+        );
+        let mut xs: Vec<f64> = rows.iter().map(|r| number(r[0])).collect();
+        xs.dedup();
+        let ys: Vec<f64> = rows[..rows.len() / xs.len()]
+            .iter()
+            .map(|r| number(r[1]))
+            .collect();
+        let n = xs.len();
+        assert!(n >= 20, "a {n} × {n} grid is too coarse");
+        assert_eq!((ys.len(), rows.len()), (n, n * n), "an n × n grid");
+        centres(&xs, model.bounds()[0]);
+        centres(&ys, model.bounds()[1]);
+        for (k, r) in rows.iter().enumerate() {
+            let (x, y) = (number(r[0]), number(r[1]));
+            assert_eq!((x, y), (xs[k / n], ys[k % n]), "row {k}: x-major order");
+            plotted.push((vec![x, y], number(r[2]), number(r[3])));
+        }
+    } else {
+        assert_eq!(header, ["parameter", "value", "mean", "std"]);
+        // ≥ 3-D: through the trial with the lowest predicted mean; 1-D: the
+        // slice is the whole line.
+        let best = model
+            .x()
+            .iter()
+            .min_by(|a, b| model.predict(a).mean.total_cmp(&model.predict(b).mean))
+            .expect("trials")
+            .clone();
+        let per = rows.len() / d;
+        assert!(per >= 20, "{per} points per slice are too few");
+        assert_eq!(rows.len(), per * d, "one slice per parameter, all as long");
+        for (j, name) in names.iter().enumerate() {
+            let slice = &rows[j * per..(j + 1) * per];
+            assert!(slice.iter().all(|r| r[0] == name), "slice {j} is {name}'s");
+            let values: Vec<f64> = slice.iter().map(|r| number(r[1])).collect();
+            centres(&values, model.bounds()[j]);
+            for (r, v) in slice.iter().zip(values) {
+                let mut theta = best.clone();
+                theta[j] = v;
+                plotted.push((theta, number(r[2]), number(r[3])));
+            }
+        }
+    }
+    assert!(
+        plotted.iter().all(|p| p.1.is_finite() && p.2 > 0.0),
+        "{d}-D: a band"
+    );
+    let k = plotted.len();
+    for (theta, mean, std) in [0, k / 3, 2 * k / 3, k - 1].map(|i| &plotted[i]) {
+        let p = model.predict(theta);
+        assert_eq!((*mean, *std), (p.mean, p.std), "{d}-D at {theta:?}");
     }
 }
