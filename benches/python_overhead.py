@@ -4,7 +4,10 @@ Times `vbo run scenarios/hartmann3-vbo.toml` (the loop in Rust: 15 random
 and 30 EI trials, each fitted and maximized, fsync'd to the journal, then
 the final fit, model.json and selections.csv) against the same loop
 through `vbo.Optimizer.from_scenario`, told the run's own costs, writing the
-same three files (checked byte for byte). Not a test: run it by hand,
+same three files (checked byte for byte). Each side is timed by the wall
+clock and by its CPU time (user + system, of the `vbo run` child and of
+this process: on a shared machine the CPU time is the steadier figure).
+Not a test: run it by hand,
 
     python benches/python_overhead.py target/release/vbo --repeat 3
 
@@ -14,6 +17,7 @@ for a like-for-like release build).
 
 import argparse
 import csv
+import resource
 import statistics
 import subprocess
 import tempfile
@@ -27,22 +31,30 @@ REPO = Path(__file__).resolve().parents[1]
 SCENARIO = REPO / "scenarios" / "hartmann3-vbo.toml"
 
 
-def once(vbo_bin: Path, seed: int) -> tuple[float, float]:
+def cpu(who: int) -> float:
+    """User + system CPU seconds so far of this process or its children."""
+    usage = resource.getrusage(who)
+    return usage.ru_utime + usage.ru_stime
+
+
+def once(vbo_bin: Path, seed: int) -> tuple[float, float, float, float]:
+    """(Rust wall, Python wall, Rust CPU, Python CPU) seconds of one run each."""
     with tempfile.TemporaryDirectory() as tmp:
         run, mine = Path(tmp) / "run", Path(tmp) / "python"
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), cpu(resource.RUSAGE_CHILDREN)
         subprocess.run(
             [vbo_bin, "run", SCENARIO, "--seed", str(seed), "--out", run],
             check=True,
             capture_output=True,
         )
         rust = time.perf_counter() - start
+        rust_cpu = cpu(resource.RUSAGE_CHILDREN) - start_cpu
         with open(run / "evaluations.csv", newline="") as f:
             costs = [float(row["cost"]) for row in csv.DictReader(f)]
         kappas = tomllib.loads(SCENARIO.read_text())["report"]["kappas"]
 
         mine.mkdir()
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), cpu(resource.RUSAGE_SELF)
         opt = vbo.Optimizer.from_scenario(
             SCENARIO, journal=mine / "evaluations.csv", seed=seed
         )
@@ -52,10 +64,11 @@ def once(vbo_bin: Path, seed: int) -> tuple[float, float]:
         model.save(mine / "model.json")
         opt.select(kappas, model=model, out=mine / "selections.csv")
         python = time.perf_counter() - start
+        python_cpu = cpu(resource.RUSAGE_SELF) - start_cpu
 
         for name in ("evaluations.csv", "model.json", "selections.csv"):
             assert (run / name).read_bytes() == (mine / name).read_bytes(), name
-        return rust, python
+        return rust, python, rust_cpu, python_cpu
 
 
 def main() -> None:
@@ -65,13 +78,21 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=1)
     args = parser.parse_args()
     times = [once(args.vbo_bin.resolve(), args.seed) for _ in range(args.repeat)]
-    for i, (rust, python) in enumerate(times, 1):
-        print(f"run {i}: Rust {rust:.3f} s, Python {python:.3f} s ({python / rust - 1:+.1%})")
-    rust = statistics.median(t[0] for t in times)
-    python = statistics.median(t[1] for t in times)
-    print(f"median: Rust {rust:.3f} s, Python {python:.3f} s, overhead {python / rust - 1:+.1%}")
-    rust, python = min(t[0] for t in times), min(t[1] for t in times)
-    print(f"fastest: Rust {rust:.3f} s, Python {python:.3f} s, overhead {python / rust - 1:+.1%}")
+    for i, (rust, python, rust_cpu, python_cpu) in enumerate(times, 1):
+        print(
+            f"run {i}: wall Rust {rust:.3f} s, Python {python:.3f} s ({python / rust - 1:+.1%}); "
+            f"CPU Rust {rust_cpu:.3f} s, Python {python_cpu:.3f} s ({python_cpu / rust_cpu - 1:+.1%})"
+        )
+    for what, (r, p) in (("wall", (0, 1)), ("CPU", (2, 3))):
+        rust = statistics.median(t[r] for t in times)
+        python = statistics.median(t[p] for t in times)
+        paired = statistics.median(t[p] / t[r] - 1 for t in times)
+        print(
+            f"median {what}: Rust {rust:.3f} s, Python {python:.3f} s, "
+            f"overhead {python / rust - 1:+.1%} (median of the runs' own: {paired:+.1%})"
+        )
+        rust, python = min(t[r] for t in times), min(t[p] for t in times)
+        print(f"fastest {what}: Rust {rust:.3f} s, Python {python:.3f} s, overhead {python / rust - 1:+.1%}")
 
 
 if __name__ == "__main__":
