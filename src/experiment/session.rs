@@ -13,11 +13,11 @@
 //! other than the pending suggestion is recorded as `manual`.
 //!
 //! The journal does not record the seed: the suggestions depend on the
-//! trials and the seed the reader is given. Python's `seed` defaults to 0
-//! (the API), the command line's `--seed` to 1, so a journal
-//! handed over with the defaults gets other suggestions without a warning,
-//! and `vbo observe` records a policy Python suggested as `manual` (with
-//! its stderr note). Hand over with the same seed on both sides.
+//! trials and the seed the reader is given. Python's `seed` defaults to 0,
+//! the command line's `--seed` to 1, so a journal handed over with the
+//! defaults gets other suggestions without a warning, and `vbo observe`
+//! records a policy Python suggested as `manual` (with its stderr note).
+//! Hand over with the same seed on both sides.
 //!
 //! Also here: the plain-value forms of a schedule's phases and of a named
 //! policy, and predictions at many points, which the bindings convert to

@@ -79,13 +79,13 @@ class Optimizer:
     the trials before them, so the same journal and seed give the same
     suggestion here and from `vbo suggest --seed`.
 
-    The seed defaults to 0 here (as in the issue's API) but to 1 on the
-    command line (`vbo suggest`, `observe`, `run`, `select --scenario`).
-    The journal does not record it, so nothing warns when the two differ:
-    the suggestions are simply other ones, and `vbo observe` records a
-    policy `ask()` gave as `manual` (with a note on stderr), because it
-    is not the suggestion it recomputes for that slot. Pass the same seed
-    on both sides (`seed=1` here, or `--seed 0` there).
+    The seed defaults to 0 here but to 1 on the command line (`vbo
+    suggest`, `observe`, `run`, `select --scenario`). The journal does not
+    record it, so nothing warns when the two differ: the suggestions are
+    simply other ones, and `vbo observe` records a policy `ask()` gave as
+    `manual` (with a note on stderr), because it is not the suggestion it
+    recomputes for that slot. Pass the same seed on both sides (`seed=1`
+    here, or `--seed 0` there).
 
     Errors raise `ValueError` (input refused: settings, a policy outside
     the box or with unknown names, a non-finite cost, a journal of other
