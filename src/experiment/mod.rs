@@ -6,9 +6,16 @@
 //! `resume` continues from it, reproducing the trials an uninterrupted run
 //! would have made (see [`crate::optimizer`] for how the random streams make that
 //! exact).
+//!
+//! This module owns the run loop ([`run_batched`]: suggest, evaluate,
+//! append, tell) and the replay of a journal on `--resume`; `folder` owns
+//! the run folder's record (`vbo-run.json`), `finish` the final model, the
+//! selections and their confirmation trials.
 
 pub mod calibration;
 pub mod dataset;
+mod finish;
+mod folder;
 pub mod grid;
 pub mod hand;
 pub mod journal;
@@ -17,13 +24,9 @@ pub mod session;
 pub mod table;
 
 use journal::{Journal, JournalError, Layout, Row, RunLock};
-use table::Table;
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
-
-use serde::{Deserialize, Serialize};
 
 use crate::objective::{checked_trial, Objective, ObjectiveError, ObjectiveSpec, Trial};
 use crate::optimizer::{self, BoError, FailurePolicy, Optimizer, RiskSelection};
@@ -31,6 +34,10 @@ use crate::scenario::Scenario;
 use crate::surrogate::model::ModelError;
 use journal::Holder;
 
+use finish::finish;
+use folder::{check_seed, refuse_foreign, write_metadata};
+
+pub use finish::write_selections;
 pub use hand::{
     hand_trials, record_hand_trial, select_from_journal, suggest_next, suggest_pending, AtValue,
     HandSuggestion, Outcome, Recorded,
@@ -123,36 +130,6 @@ pub struct RunOptions {
     /// Set (by a signal handler) to stop after the current trial.
     pub stop: Option<&'static AtomicBool>,
 }
-
-/// The run's own record of how it was started (`DIR/vbo-run.json`), so that
-/// `--resume` with another seed, which would silently mix two runs' random
-/// streams in one journal, is refused.
-#[derive(Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RunMetadata {
-    seed: u64,
-    /// `--workers`, written only when above 1 (so a one-at-a-time run's
-    /// record is what it was before batches existed).
-    #[serde(default = "one", skip_serializing_if = "is_one")]
-    workers: usize,
-}
-
-fn one() -> usize {
-    1
-}
-
-fn is_one(workers: &usize) -> bool {
-    *workers == 1
-}
-
-/// The run's outputs other than the journal: in a folder without
-/// `evaluations.csv` they are not from a vbo run there.
-const OUTPUTS: [&str; 4] = [
-    "model.json",
-    "selections.csv",
-    "selection_trials.csv",
-    "calibration.csv",
-];
 
 /// What a run reports as it goes (for a progress bar or log lines).
 #[derive(Debug, Clone, PartialEq)]
@@ -376,47 +353,7 @@ pub fn run_batched(
     if stop() {
         return Err(ExperimentError::Interrupted { done: total });
     }
-    progress(&Event::Finishing);
-    let model = optimizer.fit()?;
-    if let Some(flat) = model.flat_alternative() {
-        progress(&Event::Warning(format!("final model: {flat}")));
-    }
-    let model_path = options.out.join("model.json");
-    write_atomically(&model_path, model.to_json()?.as_bytes())?;
-    let report = scenario.report();
-    let selections = optimizer.select_by(&model, report.selection, &report.kappas)?;
-    let selections_csv = options.out.join("selections.csv");
-    let mut text = Vec::new();
-    write_selections(&mut text, &scenario.space().names(), &selections)
-        .map_err(io(&selections_csv))?;
-    write_atomically(&selections_csv, &text)?;
-    let selection_trials = options.out.join("selection_trials.csv");
-    let mut calibration = Vec::new();
-    if scenario.report().trials > 0 {
-        progress(&Event::Confirming);
-        let (text, costs) = confirm_selections(scenario, options.seed, &selections)?;
-        write_atomically(&selection_trials, text.as_bytes())?;
-        calibration = selections
-            .iter()
-            .zip(&costs)
-            .map(|(s, c)| calibration::Calibration::of(s, c))
-            .collect();
-        let path = options.out.join("calibration.csv");
-        let mut text = Vec::new();
-        calibration::write_calibration(&mut text, &scenario.space().names(), &calibration)
-            .map_err(io(&path))?;
-        write_atomically(&path, &text)?;
-    }
-    Ok(Summary {
-        trials: optimizer.trials(),
-        best_cost: best,
-        selections,
-        evaluations,
-        model: model_path,
-        selections_csv,
-        selection_trials: (scenario.report().trials > 0).then_some(selection_trials),
-        calibration,
-    })
+    finish(scenario, options, &optimizer, best, evaluations, progress)
 }
 
 /// The batch of up to `workers` trials starting at trial `start` (a
@@ -457,60 +394,6 @@ fn batch_from(
     Ok(batch)
 }
 
-/// Refuses to start a run in `dir` over outputs that are not vbo's own.
-fn refuse_foreign(dir: &Path) -> Result<(), ExperimentError> {
-    match OUTPUTS.iter().map(|f| dir.join(f)).find(|p| p.exists()) {
-        Some(path) => Err(ExperimentError::Foreign {
-            path: path.display().to_string(),
-            dir: dir.display().to_string(),
-        }),
-        None => Ok(()),
-    }
-}
-
-fn write_metadata(path: &Path, seed: u64, workers: usize) -> Result<(), ExperimentError> {
-    let text = serde_json::to_string(&RunMetadata { seed, workers }).map_err(|e| {
-        ExperimentError::Metadata {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        }
-    })?;
-    write_atomically(path, format!("{text}\n").as_bytes())
-}
-
-/// Checks the seed and the workers of a run being resumed against the ones
-/// it was started with; a run folder from before the record existed gets
-/// one now.
-fn check_seed(path: &Path, seed: u64, workers: usize) -> Result<(), ExperimentError> {
-    let text = match std::fs::read_to_string(path) {
-        Ok(text) => text,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            return write_metadata(path, seed, workers)
-        }
-        Err(e) => return Err(io(path)(e)),
-    };
-    let recorded: RunMetadata =
-        serde_json::from_str(&text).map_err(|e| ExperimentError::Metadata {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        })?;
-    if recorded.seed != seed {
-        return Err(ExperimentError::SeedMismatch {
-            path: path.display().to_string(),
-            recorded: recorded.seed,
-            given: seed,
-        });
-    }
-    if recorded.workers != workers {
-        return Err(ExperimentError::WorkersMismatch {
-            path: path.display().to_string(),
-            recorded: recorded.workers,
-            given: workers,
-        });
-    }
-    Ok(())
-}
-
 /// One trial of `theta` with the trial's own stream; a non-finite cost is an
 /// error (never recorded).
 pub fn run_trial(
@@ -536,57 +419,6 @@ fn attempt(
         theta,
         &mut optimizer::stream(seed, index, optimizer::Stream::Trial),
     )
-}
-
-/// One selection's confirmation costs, in trial order (`None`: failed).
-type TrialCosts = Vec<Option<f64>>;
-
-/// `selection_trials.csv`: each κ selection run `scenario.report().trials`
-/// times with fresh random streams (after the run's own), one row per trial:
-/// `kappa`, `trial`, the parameters, `cost`, `failure`, the objective's
-/// extra columns. These trials measure the selections rather than search,
-/// so a failed one is recorded (no cost, its reason in `failure`) whatever
-/// the failure policy: rerunning the same streams would fail the same way.
-/// Also returns each selection's costs (`None`: failed), for the
-/// calibration report.
-fn confirm_selections(
-    scenario: &Scenario,
-    seed: u64,
-    selections: &[RiskSelection],
-) -> Result<(String, Vec<TrialCosts>), ExperimentError> {
-    let objective = scenario.objective();
-    let mut header = vec!["kappa".to_owned(), "trial".to_owned()];
-    header.extend(scenario.space().names());
-    header.push("cost".to_owned());
-    header.push(crate::experiment::journal::FAILURE.to_owned());
-    header.extend(objective.extra_columns());
-    let mut text = table::line(&header);
-    let repeat = scenario.report().trials;
-    let extras = objective.extra_columns().len();
-    let mut costs = vec![Vec::with_capacity(repeat); selections.len()];
-    for (k, s) in selections.iter().enumerate() {
-        for r in 0..repeat {
-            let index = scenario.trials() + k * repeat + r;
-            let mut row = vec![s.kappa.to_string(), (r + 1).to_string()];
-            row.extend(s.theta.iter().map(|v| v.to_string()));
-            match attempt(objective, seed, index, &s.theta) {
-                Ok(trial) => {
-                    costs[k].push(Some(trial.cost));
-                    row.push(trial.cost.to_string());
-                    row.push(String::new());
-                    row.extend(trial.extras);
-                }
-                Err(e) => {
-                    costs[k].push(None);
-                    row.push(String::new());
-                    row.push(journal::reason(&e.to_string()));
-                    row.extend(vec![String::new(); extras]);
-                }
-            }
-            text.push_str(&table::line(&row));
-        }
-    }
-    Ok((text, costs))
 }
 
 /// Feeds a journal's rows back into the optimizer, checking that they belong
@@ -628,29 +460,6 @@ pub fn journal_layout(scenario: &Scenario) -> Layout {
         parameters: scenario.space().names(),
         extras: scenario.objective().extra_columns(),
     }
-}
-
-/// `selections.csv`: `kappa`, the parameters, `mean`, `std`, then the
-/// std's two parts `noise_std` (the cost's noise: risk) and `latent_std`
-/// (the model's uncertainty about the mean: ignorance), whatever the rule
-/// that chose them. Readers find columns by name, and the new ones come
-/// after `std`, so readers of the first four keep working.
-pub fn write_selections<W: Write>(
-    out: &mut W,
-    parameters: &[String],
-    selections: &[RiskSelection],
-) -> std::io::Result<()> {
-    let mut header = vec!["kappa".to_owned()];
-    header.extend_from_slice(parameters);
-    header.extend(["mean", "std", "noise_std", "latent_std"].map(String::from));
-    let mut table = Table::new(out, &header)?;
-    for s in selections {
-        let mut row = vec![s.kappa];
-        row.extend(&s.theta);
-        row.extend([s.mean, s.std, s.noise_std, s.latent_std]);
-        table.row(&table::numbers(&row))?;
-    }
-    table.finish().map(|_| ())
 }
 
 /// Writes `path` whole or not at all ([`crate::durable::replace`]).
