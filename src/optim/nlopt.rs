@@ -14,8 +14,9 @@ use super::{Differentiable, Minimum, OptimError, Slsqp, Stop};
 
 impl Slsqp {
     /// Minimizes `f` from `x0` subject to the bounds, the linear constraints
-    /// and `c(x) ≤ 0` for every closure `c` in `nonlinear`.
-    pub fn minimize_constrained(
+    /// and `c(x) ≤ 0` for every closure `c` in `nonlinear` (the crate's own
+    /// callers pass none: [`Slsqp::minimize`]).
+    pub(crate) fn minimize_constrained(
         &self,
         f: &mut Differentiable<'_>,
         nonlinear: &mut [&mut Differentiable<'_>],
@@ -299,4 +300,50 @@ fn panic_message(payload: &(dyn Any + Send)) -> String {
         .map(|s| (*s).to_owned())
         .or_else(|| payload.downcast_ref::<String>().cloned())
         .unwrap_or_else(|| "a non-string panic payload".to_owned())
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::optim::{Slsqp, Tolerances};
+
+    fn tight() -> Tolerances {
+        Tolerances {
+            ftol_rel: 0.0,
+            xtol_rel: 1e-12,
+            max_evals: 10_000,
+            ..Tolerances::default()
+        }
+    }
+
+    /// NLopt's tutorial: minimize √x₂ subject to x₂ ≥ (a x₁ + b)³ for
+    /// (a, b) = (2, 0) and (−1, 1); published optimum x = (1/3, 8/27),
+    /// f = √(8/27) ≈ 0.544331.
+    #[test]
+    fn slsqp_reaches_the_nlopt_tutorial_optimum() {
+        let problem = Slsqp::new(vec![f64::NEG_INFINITY, 0.0], vec![f64::INFINITY; 2])
+            .expect("valid bounds")
+            .with_tolerances(tight());
+        let mut objective = |x: &[f64], g: &mut [f64]| {
+            g[0] = 0.0;
+            g[1] = 0.5 / x[1].sqrt();
+            x[1].sqrt()
+        };
+        let cubic = |a: f64, b: f64| {
+            move |x: &[f64], g: &mut [f64]| {
+                let s = a * x[0] + b;
+                g[0] = 3.0 * a * s * s;
+                g[1] = -1.0;
+                s * s * s - x[1]
+            }
+        };
+        let mut c1 = cubic(2.0, 0.0);
+        let mut c2 = cubic(-1.0, 1.0);
+        let m = problem
+            .minimize_constrained(&mut objective, &mut [&mut c1, &mut c2], &[1.234, 5.678])
+            .expect("the tutorial problem solves");
+        assert!((m.x[0] - 1.0 / 3.0).abs() < 1e-6, "x1 = {}", m.x[0]);
+        assert!((m.x[1] - 8.0 / 27.0).abs() < 1e-6, "x2 = {}", m.x[1]);
+        assert!((m.value - 0.544_331).abs() < 1e-6, "f = {}", m.value);
+        assert!((m.value - (8.0_f64 / 27.0).sqrt()).abs() < 1e-6);
+    }
 }
