@@ -77,6 +77,9 @@ impl Swingup {
     }
 
     /// One episode with a given `τ_max` (deterministic).
+    ///
+    /// Public for the benches and the integration tests only.
+    #[doc(hidden)]
     pub fn run_with_torque(
         &mut self,
         policy: &BangBang,

@@ -22,15 +22,15 @@
 //! hinge's error reduction to [`HINGE_ERP`], and interpolates the moment
 //! `α` crosses the termination angle inside the step.
 //!
-//! The default `dt = 4 ms` (875 steps for T = 3.5 s) was chosen by
-//! `tests/pendulum_physics.rs` against an independent RK4 integration of
-//! `θ'' = (u − m g l_c sin θ)/I` at `h = 10⁻⁴ s`: eq. 20's cost agrees
-//! within 0.006% on 400 random (policy, τ_max) pairs and within 0.021%
-//! (uniform rod) on 10 fixed ones, with the same reach and swing counts;
-//! the energy of a free swing from 2.5 rad stays within 0.033% (point mass)
-//! and 0.068% (rod) over 10 s, where 5 ms would give 0.11% for the rod.
+//! The default `dt = 4 ms` (875 steps for T = 3.5 s) was chosen by the
+//! unit tests in `src/sim/pendulum/tests.rs` against an independent RK4
+//! integration of `θ'' = (u − m g l_c sin θ)/I` at `h = 10⁻⁴ s`: eq. 20's
+//! cost agrees within 0.006% on 400 random (policy, τ_max) pairs and
+//! within 0.021% (uniform rod) on 10 fixed ones, with the same reach and
+//! swing counts; the energy of a free swing from 2.5 rad stays within
+//! 0.033% (point mass) and 0.068% (rod) over 10 s, where 5 ms would give
+//! 0.11% for the rod.
 //! Numbers and commands: `/work/notes/6.md`.
-
 //!
 //! This module owns the weights of eq. 20, the policy and the errors;
 //! `settings` owns the task's numbers and their ranges, `model` the ODE
@@ -39,6 +39,8 @@
 mod episode;
 mod model;
 mod settings;
+#[cfg(test)]
+mod tests;
 
 pub use episode::{run_many, Episode, Swingup, TracePoint};
 pub use model::Pendulum;
@@ -47,9 +49,9 @@ pub use settings::{MassModel, PendulumSettings, Stepper};
 use super::ode::SimError;
 
 /// Weight of the angle term `0.01 α(t)` of eq. 20 (per rad s).
-pub const ANGLE_WEIGHT: f64 = 0.01;
+pub(crate) const ANGLE_WEIGHT: f64 = 0.01;
 /// Weight of the effort term `0.0001 u(t)²` of eq. 20 (per N² m² s).
-pub const EFFORT_WEIGHT: f64 = 0.0001;
+pub(crate) const EFFORT_WEIGHT: f64 = 0.0001;
 /// ODE's error reduction parameter for the pendulum's world: the hinge's
 /// position error is corrected fully in the next step. ODE's default (0.2)
 /// leaves the drift of each step to linger, which measured as an O(dt)

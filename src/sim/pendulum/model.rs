@@ -65,7 +65,7 @@ impl Pendulum {
     /// from hanging down, where gravity exerts no torque, a first kick of
     /// half the step's torque makes the start second order ([`Swingup`]
     /// does this).
-    pub fn set_state(&mut self, theta: f64, omega: f64) -> Result<(), PendulumError> {
+    pub(crate) fn set_state(&mut self, theta: f64, omega: f64) -> Result<(), PendulumError> {
         if !(theta.is_finite() && omega.is_finite()) {
             return Err(PendulumError::Sim(SimError::Invalid(format!(
                 "pendulum state theta = {theta}, omega = {omega}"
@@ -96,8 +96,10 @@ impl Pendulum {
     }
 
     /// The body's position, linear and angular velocity (world frame), e.g.
-    /// to check the hinge reading or the energy independently.
-    pub fn body_state(&self) -> ([f64; 3], [f64; 3], [f64; 3]) {
+    /// to check the hinge reading or the energy independently (the unit
+    /// tests do).
+    #[cfg(test)]
+    pub(crate) fn body_state(&self) -> ([f64; 3], [f64; 3], [f64; 3]) {
         (
             self.world.position(self.body),
             self.world.linear_velocity(self.body),
