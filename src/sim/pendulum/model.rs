@@ -61,10 +61,10 @@ impl Pendulum {
 
     /// Puts the pendulum at angle `theta` (rad from hanging down) turning at
     /// `omega` (rad/s). ODE takes this velocity as the one of the step just
-    /// before (mid-step, in the Störmer-Verlet reading of the module docs);
-    /// from hanging down, where gravity exerts no torque, a first kick of
-    /// half the step's torque makes the start second order ([`Swingup`]
-    /// does this).
+    /// before (mid-step, in the Störmer-Verlet reading of the
+    /// [pendulum module's docs](super)); from hanging down, where gravity
+    /// exerts no torque, a first kick of half the step's torque makes the
+    /// start second order ([`Swingup`](super::Swingup) does this).
     pub(crate) fn set_state(&mut self, theta: f64, omega: f64) -> Result<(), PendulumError> {
         if !(theta.is_finite() && omega.is_finite()) {
             return Err(PendulumError::Sim(SimError::Invalid(format!(

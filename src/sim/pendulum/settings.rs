@@ -58,7 +58,7 @@ pub struct PendulumSettings {
     /// The episode ends (and eq. 20's integral stops) once the angle from
     /// upright `α` falls below this (rad).
     pub termination_angle: f64,
-    /// ODE step (s); see the module docs for why 4 ms.
+    /// ODE step (s); see the [pendulum module's docs](super) for why 4 ms.
     pub dt: f64,
     /// Gravitational acceleration (m/s²).
     pub gravity: f64,
