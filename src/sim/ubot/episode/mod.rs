@@ -11,6 +11,8 @@
 //! [`Episode::measure_impact_force`], [`Episode::integrate_energy`] and
 //! the tilt failure check.
 
+mod checks;
+
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -90,17 +92,6 @@ const RELEASE_TIMEOUT: f64 = 3.0;
 /// enough that the torso's yaw on the base stays under a degree.
 const TRUNK_STIFFNESS: f64 = 500.0;
 const TRUNK_DAMPING: f64 = 10.0;
-
-/// A body speed (m/s) no uBot episode comes near (the swinging ball peaks
-/// near 3 m/s): beyond it the world is running away numerically (a stiff
-/// motor at a coarse step grows each step by orders of magnitude), and one
-/// more ODE step could overflow a quaternion, which ODE answers by
-/// aborting the whole process (`dxNormalize4`). Checked before every step.
-const MAX_SPEED: f64 = 1e3;
-
-/// The spin (rad/s) bound of [`MAX_SPEED`]'s check; the wheels turn at
-/// tens of rad/s.
-const MAX_SPIN: f64 = 1e4;
 
 /// What changes from step to step while an episode runs.
 struct Progress {
@@ -280,26 +271,6 @@ impl<'a> Episode<'a> {
             });
         }
         trace.frames.push(Frame { time, poses });
-    }
-
-    /// The ground-contact failure check: the first non-wheel geom touching
-    /// the plane.
-    fn ground_contact(&self) -> Option<&'static str> {
-        let r = &self.robot;
-        let mut geoms = vec![(r.base_geom, "base"), (r.torso_geom, "torso")];
-        for (side, arm) in r.arms.iter().enumerate() {
-            let (u, f) = if side == 0 {
-                ("l_upper_arm", "l_forearm")
-            } else {
-                ("r_upper_arm", "r_forearm")
-            };
-            geoms.push((arm.upper_geom, u));
-            geoms.push((arm.fore_geom, f));
-        }
-        geoms
-            .into_iter()
-            .find(|(g, _)| !self.cw.collide(*g, self.plane).is_empty())
-            .map(|(_, name)| name)
     }
 
     /// The progress at release: nothing integrated, the encoders zeroed at
@@ -507,28 +478,13 @@ impl<'a> Episode<'a> {
     }
 
     /// Steps the world by dt and clears the step's contacts; refuses to
-    /// step a world already running away (see [`MAX_SPEED`]).
+    /// step a world already running away (see [`checks::MAX_SPEED`]).
     fn advance(&mut self, p: &mut Progress) -> Result<(), UbotError> {
         self.check_motion(p)?;
         self.cw.world_mut().step(self.s.dt)?;
         self.cw.clear_contacts();
         p.step += 1;
         p.time += self.s.dt;
-        Ok(())
-    }
-
-    /// An error when any body moves faster than [`MAX_SPEED`] or spins
-    /// faster than [`MAX_SPIN`] (or not finitely).
-    fn check_motion(&self, p: &Progress) -> Result<(), UbotError> {
-        let w = self.cw.world();
-        let bodies = self.robot.parts.iter().map(|part| part.body);
-        let within = |v: [f64; 3], bound: f64| v.iter().all(|c| c.abs() <= bound);
-        let runaway = bodies.chain(self.ball.as_ref().map(|b| b.body)).any(|b| {
-            !within(w.linear_velocity(b), MAX_SPEED) || !within(w.angular_velocity(b), MAX_SPIN)
-        });
-        if runaway {
-            return Err(UbotError::Diverged { time: p.time });
-        }
         Ok(())
     }
 
@@ -554,13 +510,6 @@ impl<'a> Episode<'a> {
             p.energy += (out.current * out.voltage).abs() * dt;
             p.work += out.torque * qd * dt;
         }
-    }
-
-    /// The tilt failure check, keeping the largest tilt seen.
-    fn tilted_over(&self, p: &mut Progress) -> bool {
-        let tilt = self.tilt();
-        p.max_tilt = p.max_tilt.max(tilt);
-        tilt > self.s.failure_tilt
     }
 
     /// Eq. 21 and the episode's record.
