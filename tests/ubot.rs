@@ -4,8 +4,6 @@
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use vbo::sim::ubot::impact::swing_momentum;
-use vbo::sim::ubot::model::Dimensions;
 use vbo::sim::ubot::{
     run_episode, run_policy, run_traced, ArmPolicy, UbotEpisode, UbotError, UbotSettings,
 };
@@ -38,13 +36,6 @@ fn episodes(policy: &ArmPolicy, n: u64) -> Vec<UbotEpisode> {
 fn pitch_of(q: [f64; 4]) -> f64 {
     let [w, x, y, z] = q;
     (2.0 * (x * z + w * y)).atan2(1.0 - 2.0 * (x * x + y * y))
-}
-
-#[test]
-fn dimensions_are_the_papers() {
-    let d = Dimensions::UBOT5;
-    assert!((d.total_mass() - 19.0).abs() < 1e-9, "{}", d.total_mass());
-    assert!((d.height() - 0.60).abs() < 1e-9, "{}", d.height());
 }
 
 #[test]
@@ -222,26 +213,6 @@ fn a_recovery_costs_less_than_a_fall_at_the_papers_weight() {
 }
 
 #[test]
-fn impact_momentum_matches_the_paper() {
-    let s = UbotSettings::default();
-    let rig = s.impact_rig();
-    let mut rng = ChaCha8Rng::seed_from_u64(2012);
-    let ps: Vec<f64> = (0..1000)
-        .map(|_| {
-            let target = rig
-                .draw_momentum(s.impact_momentum_mean, s.impact_momentum_std, &mut rng)
-                .unwrap();
-            swing_momentum(&rig, rig.release_angle(target).unwrap(), s.dt).unwrap()
-        })
-        .collect();
-    let n = ps.len() as f64;
-    let mean = ps.iter().sum::<f64>() / n;
-    let std = (ps.iter().map(|p| (p - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
-    assert!((mean - 9.9).abs() <= 0.1, "mean {mean}");
-    assert!((std - 0.8).abs() <= 0.1, "std {std}");
-}
-
-#[test]
 fn same_seed_same_cost_bit_for_bit() {
     let s = UbotSettings::default();
     let run = |seed| {
@@ -393,7 +364,7 @@ fn physically_absurd_settings_are_refused_naming_the_key() {
         (
             "shoulder_motor.supply_voltage",
             UbotSettings {
-                shoulder_motor: vbo::sim::ubot::motor::DcMotor {
+                shoulder_motor: vbo::sim::ubot::DcMotor {
                     supply_voltage: 1e300,
                     ..d.shoulder_motor
                 },

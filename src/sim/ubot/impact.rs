@@ -130,28 +130,57 @@ impl Ball {
     }
 }
 
-/// Swings the ball alone (the torso replaced by a fixed box with the same
-/// front face) from release angle `alpha` and returns its momentum at the
-/// first step that finds it touching the box: the same build and the same
-/// contact test as an episode, without the robot.
-pub fn swing_momentum(rig: &Rig, alpha: f64, dt: f64) -> Result<f64, SimError> {
-    let mut cw = ContactWorld::new(World::new(rig.gravity)?)?;
-    let ball = rig.add(&mut cw, alpha)?;
-    let wall = cw.add_geom(
-        Shape::Cuboid {
-            sides: [0.2, 0.3, 0.3],
-        },
-        None,
-        [rig.target_x - 0.1, 0.0, rig.impact_height],
-    )?;
-    let max_steps = (10.0 / dt).ceil() as usize;
-    for _ in 0..max_steps {
-        if !cw.collide(ball.geom, wall).is_empty() {
-            return Ok(ball.momentum(cw.world(), rig.mass));
+#[cfg(test)]
+mod tests {
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    use super::super::UbotSettings;
+    use super::*;
+
+    /// Swings the ball alone (the torso replaced by a fixed box with the same
+    /// front face) from release angle `alpha` and returns its momentum at the
+    /// first step that finds it touching the box: the same build and the same
+    /// contact test as an episode, without the robot.
+    fn swing_momentum(rig: &Rig, alpha: f64, dt: f64) -> Result<f64, SimError> {
+        let mut cw = ContactWorld::new(World::new(rig.gravity)?)?;
+        let ball = rig.add(&mut cw, alpha)?;
+        let wall = cw.add_geom(
+            Shape::Cuboid {
+                sides: [0.2, 0.3, 0.3],
+            },
+            None,
+            [rig.target_x - 0.1, 0.0, rig.impact_height],
+        )?;
+        let max_steps = (10.0 / dt).ceil() as usize;
+        for _ in 0..max_steps {
+            if !cw.collide(ball.geom, wall).is_empty() {
+                return Ok(ball.momentum(cw.world(), rig.mass));
+            }
+            cw.world_mut().step(dt)?;
         }
-        cw.world_mut().step(dt)?;
+        Err(SimError::Invalid(format!(
+            "the ball released at {alpha} rad never reached the target"
+        )))
     }
-    Err(SimError::Invalid(format!(
-        "the ball released at {alpha} rad never reached the target"
-    )))
+
+    #[test]
+    fn impact_momentum_matches_the_paper() {
+        let s = UbotSettings::default();
+        let rig = s.impact_rig();
+        let mut rng = ChaCha8Rng::seed_from_u64(2012);
+        let ps: Vec<f64> = (0..1000)
+            .map(|_| {
+                let target = rig
+                    .draw_momentum(s.impact_momentum_mean, s.impact_momentum_std, &mut rng)
+                    .unwrap();
+                swing_momentum(&rig, rig.release_angle(target).unwrap(), s.dt).unwrap()
+            })
+            .collect();
+        let n = ps.len() as f64;
+        let mean = ps.iter().sum::<f64>() / n;
+        let std = (ps.iter().map(|p| (p - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        assert!((mean - 9.9).abs() <= 0.1, "mean {mean}");
+        assert!((std - 0.8).abs() <= 0.1, "std {std}");
+    }
 }

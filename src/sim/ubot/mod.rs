@@ -1,9 +1,9 @@
 //! The uBot-5 balance-recovery experiment (paper §IV.C, Fig. 5-7) as a
 //! rigid-body simulation in ODE.
 //!
-//! A two-wheeled, LQR-balanced robot with two 4-DoF arms ([`model`]) is hit
-//! in the torso front by a swinging 3.3 kg ball ([`impact`]). From the
-//! moment of impact, each arm joint's DC motor ([`motor`]) is commanded the
+//! A two-wheeled, LQR-balanced robot with two 4-DoF arms (model) is hit in
+//! the torso front by a swinging 3.3 kg ball (impact). From the moment of
+//! impact, each arm joint's DC motor ([`DcMotor`], motor) is commanded the
 //! power of the paper's policy, `u_i(t) = e^{−θ_i t}` (the equation before
 //! eq. 21, [`ArmPolicy`]), and once every `u_i < 0.25` the arms retract to
 //! the nominal configuration under a fixed low-gain position controller.
@@ -31,16 +31,18 @@
 //! Files: [`UbotSettings`] (settings), [`ArmPolicy`] (policy), the episode
 //! runner [`run_episode`] (episode) with its arm drives (arms) and wheel
 //! gear play (backlash), what it reports ([`UbotEpisode`], outcome), the
-//! poses it records ([`UbotTrace`], trace), and [`UbotError`] (error).
+//! poses it records ([`UbotTrace`], trace), and [`UbotError`] (error); the
+//! body (model), the ball (impact), the motors (motor) and the balancer
+//! (lqr, [`LqrError`]) are private to the episode.
 
 mod arms;
 mod backlash;
 mod episode;
 mod error;
-pub mod impact;
-pub mod lqr;
-pub mod model;
-pub mod motor;
+mod impact;
+mod lqr;
+mod model;
+mod motor;
 mod outcome;
 mod policy;
 mod settings;
@@ -50,6 +52,8 @@ pub use arms::FRICTION_SMOOTHING;
 pub use backlash::WHEEL_ROTOR_INERTIA;
 pub use episode::{run_episode, run_policy, run_traced};
 pub use error::{Rule, UbotError};
+pub use lqr::LqrError;
+pub use motor::DcMotor;
 pub use outcome::{Failure, FailureCause, UbotEpisode};
 pub use policy::{ArmPolicy, RETRACT_BELOW, THETA_BOUNDS};
 pub use settings::UbotSettings;

@@ -96,20 +96,7 @@ impl Dimensions {
             + self.torso.mass
             + 2.0 * (2.0 * self.shoulder_link.mass + self.upper_arm.mass + self.forearm.mass)
     }
-
-    /// Height of the torso's top above the ground (m): 0.60.
-    pub fn height(&self) -> f64 {
-        self.torso.center[2] + self.torso.sides[2] / 2.0
-    }
 }
-
-/// The four joints of an arm, in chain order from the torso.
-pub const ARM_JOINTS: [&str; 4] = [
-    "shoulder_pitch",
-    "shoulder_roll",
-    "shoulder_yaw",
-    "elbow_pitch",
-];
 
 /// Joint limits of the LEFT arm (rad, relative to hanging straight down;
 /// the right arm's roll and yaw limits are mirrored). Shoulder pitch is
@@ -469,5 +456,19 @@ impl Robot {
             wheel_radius: r,
             gravity,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The paper's 19 kg robot, its torso's top 0.60 m above the ground.
+    #[test]
+    fn dimensions_are_the_papers() {
+        let d = Dimensions::UBOT5;
+        assert!((d.total_mass() - 19.0).abs() < 1e-9, "{}", d.total_mass());
+        let height = d.torso.center[2] + d.torso.sides[2] / 2.0;
+        assert!((height - 0.60).abs() < 1e-9, "{height}");
     }
 }

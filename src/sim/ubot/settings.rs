@@ -327,7 +327,7 @@ impl UbotSettings {
     /// The impact rig for the uBot-5 (3.3 kg ball of 8 cm radius on a
     /// 1 m rod, centre 47 cm above the floor at the bottom of the swing,
     /// 5 mm short of the torso front).
-    pub fn impact_rig(&self) -> Rig {
+    pub(crate) fn impact_rig(&self) -> Rig {
         let dims = Dimensions::UBOT5;
         Rig {
             mass: 3.3,
