@@ -70,7 +70,10 @@ pub enum Criterion {
 }
 
 impl Criterion {
-    /// VHGP EI with [`DEFAULT_NODES`].
+    /// VHGP EI with [`DEFAULT_NODES`]. Hidden from the docs: public only
+    /// for benches/acquisition.rs, a separate crate (the library builds
+    /// [`Criterion::VhgpEi`] from a phase's settings).
+    #[doc(hidden)]
     pub fn vhgp_ei(xi: f64) -> Self {
         Self::VhgpEi {
             xi,
@@ -338,7 +341,10 @@ impl<'s> Acquisition<'s> {
         self.score_with_gradient(z).map(|(value, _)| value)
     }
 
-    /// The criterion's value at `z` and its gradient in `z`.
+    /// The criterion's value at `z` and its gradient in `z`. Hidden from
+    /// the docs: public only for benches/acquisition.rs, a separate crate
+    /// ([`maximize`] uses [`Acquisition::objective`]).
+    #[doc(hidden)]
     pub fn score_with_gradient(&self, z: &[f64]) -> Result<(f64, Vec<f64>), AcquisitionError> {
         let mut gradient = vec![0.0; z.len()];
         let objective = self.objective(z, &mut gradient)?;
@@ -469,7 +475,7 @@ impl Spread {
     /// `∂c* = ∂c*² / (2 c*)`; at `c*² ≤ 0` (a training point of a
     /// noiseless GP, or round-off) the latent std's gradient is taken as 0,
     /// its one-sided value being unbounded.
-    pub fn with_gradient(p: &Prediction, dp: &PredictionGradient) -> Self {
+    fn with_gradient(p: &Prediction, dp: &PredictionGradient) -> Self {
         let (noise_std, latent_std) = Self::of(p);
         let use_s2 = if p.noise_log_var >= 0.0 { 0.5 } else { 0.0 };
         let d_noise_std = dp
