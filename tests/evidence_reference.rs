@@ -1,19 +1,19 @@
-//! The GP evidence, the hyperpriors of eq. 18 and model.json's
-//! `bound_with_priors`, each against a computation written out here: the
-//! evidence `log N(y; 0, K + σ_n² I)` from an explicit inverse and an LU
-//! determinant (the library uses a Cholesky factor), each prior's log
-//! density by hand with the paper's assignment of priors to
-//! hyperparameters, the length-scale prior's 95% region against the paper's
-//! "20 times the policy parameter range", and the file's F̂ as the dense
-//! bound of its own fields plus those hand priors.
+//! The hyperpriors of eq. 18 and model.json's `bound_with_priors`, each
+//! against a computation written out here: each prior's log density by
+//! hand with the paper's assignment of priors to hyperparameters, and the
+//! file's F̂ as the dense bound of its own fields plus those hand priors
+//! (the GP evidence `log N(y; 0, K + σ_n² I)` from an explicit inverse and
+//! an LU determinant). The evidence function itself is checked the same way
+//! in src/surrogate/gp/tests.rs, and the length-scale prior's 95% region
+//! against the paper's "20 times the policy parameter range" in
+//! src/surrogate/prior.rs.
 
 use nalgebra::{DMatrix, DVector};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde_json::Value;
-use vbo::surrogate::fit::{FitSettings, BASE_JITTER};
-use vbo::surrogate::gp::{self, Gp};
-use vbo::surrogate::kernel::SquaredExponential;
+use vbo::surrogate::fit::FitSettings;
+use vbo::surrogate::gp;
 use vbo::surrogate::model::{Model, SurrogateKind};
 use vbo::surrogate::prior::{HyperPriors, LogNormal, Priors};
 use vbo::surrogate::vhgp::{self, Layout};
@@ -82,57 +82,6 @@ fn dense_bound(x: &[Vec<f64>], y: &[f64], p: &[f64], jitter: f64) -> f64 {
             + kg.determinant().ln()
             - sigma.determinant().ln());
     log_n - 0.25 * sigma.trace() - kl
-}
-
-fn data(rng: &mut ChaCha8Rng, n: usize, d: usize) -> (Vec<Vec<f64>>, Vec<f64>) {
-    let x: Vec<Vec<f64>> = (0..n)
-        .map(|_| (0..d).map(|_| rng.gen::<f64>()).collect())
-        .collect();
-    let y = x
-        .iter()
-        .map(|xi| (4.0 * xi[0]).sin() + 0.3 * rng.gen::<f64>() - 0.15)
-        .collect();
-    (x, y)
-}
-
-#[test]
-fn gp_evidence_equals_a_dense_log_normal_density() {
-    let mut rng = ChaCha8Rng::seed_from_u64(21);
-    let mut worst = 0.0_f64;
-    for trial in 0..40 {
-        let d = 1 + trial % 3;
-        let n = 4 + trial % 9;
-        let (x, y) = data(&mut rng, n, d);
-        let mut p = vec![rng.gen_range(-1.5..1.5)];
-        p.extend((0..d).map(|_| rng.gen_range(0.1_f64.ln()..1.5_f64.ln())));
-        p.push(rng.gen_range(-5.0..0.5));
-        let jitter = if trial % 4 == 0 { 1e-4 } else { BASE_JITTER };
-        let fast = gp::log_marginal_likelihood(&x, &y, &p, jitter)
-            .expect("factorizes")
-            .value;
-        let dense = dense_evidence(&x, &y, &p, jitter);
-        let rel = (fast - dense).abs() / dense.abs().max(1.0);
-        worst = worst.max(rel);
-        assert!(rel <= 1e-9, "trial {trial}: {fast} vs dense {dense}");
-        // The saved-model path: from natural values, with and without priors.
-        let kernel = SquaredExponential::from_log(p[0], &p[1..=d]).expect("kernel");
-        let built = Gp::from_parts(&x, &y, kernel, p[d + 1].exp(), jitter, Priors::default())
-            .expect("builds");
-        assert!((built.evidence() - dense).abs() <= 1e-9 * dense.abs().max(1.0));
-        let h = HyperPriors::default();
-        let priors = log_normal(p[0], h.kf_variance.mean, h.kf_variance.std)
-            + p[1..=d]
-                .iter()
-                .map(|&v| log_normal(v, h.kf_lengthscale.mean, h.kf_lengthscale.std))
-                .sum::<f64>()
-            + log_normal(p[d + 1], h.noise_level.mean, h.noise_level.std);
-        assert!(
-            (built.evidence_with_priors() - (dense + priors)).abs() <= 1e-9 * dense.abs().max(1.0),
-            "trial {trial}: F̂ {} vs dense {dense} + priors {priors}",
-            built.evidence_with_priors()
-        );
-    }
-    println!("worst relative difference: {worst:e}");
 }
 
 /// Priors whose means and stds all differ, so a prior applied to the wrong
@@ -214,86 +163,6 @@ fn each_prior_applies_to_its_own_hyperparameter() {
             "VHGP gradient {grad:?} vs {hand_grad:?}"
         );
     }
-}
-
-/// Φ by the complementary error function.
-fn normal_cdf(x: f64) -> f64 {
-    0.5 * libm::erfc(-x / std::f64::consts::SQRT_2)
-}
-
-#[test]
-fn the_lengthscale_prior_puts_95_percent_on_a_region_20_times_the_range() {
-    // Section III.C: "the width of the 95% region is at least 20 times the
-    // policy parameter range".
-    for range in [1.0, 0.25, 3.0, 40.0] {
-        let prior = LogNormal::paper_lengthscale(range);
-        // The central 95% region of log ℓ, found by bisection on Φ (no
-        // library constant): m ± z s with Φ(z) = 0.975.
-        let (mut lo, mut hi) = (0.0_f64, 5.0_f64);
-        for _ in 0..200 {
-            let mid = 0.5 * (lo + hi);
-            if normal_cdf(mid) < 0.975 {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-        }
-        let z = 0.5 * (lo + hi);
-        let (l_lo, l_hi) = (
-            (prior.mean - z * prior.std).exp(),
-            (prior.mean + z * prior.std).exp(),
-        );
-        let width = l_hi - l_lo;
-        println!(
-            "range {range}: ℓ's 95% region [{l_lo:.5}, {l_hi:.4}], width {:.6} ranges",
-            width / range
-        );
-        assert!(
-            width >= 20.0 * range * (1.0 - 1e-12),
-            "range {range}: {width}"
-        );
-        // "At least", and no vaguer than needed: 20 to within 1e-9.
-        assert!(
-            (width / range - 20.0).abs() <= 1e-9,
-            "range {range}: {width}"
-        );
-        // Centred on the range itself (in log space).
-        assert!((l_lo * l_hi).sqrt() / range - 1.0 <= 1e-12);
-        // The density is normalized and puts 95% on that region: Simpson
-        // over log ℓ of exp(log_density).
-        let density = |v: f64| prior.log_density(v).0.exp();
-        let mass = |a: f64, b: f64| {
-            let k = 20_000;
-            let h = (b - a) / k as f64;
-            (0..=k)
-                .map(|i| {
-                    let w = if i == 0 || i == k {
-                        1.0
-                    } else if i % 2 == 1 {
-                        4.0
-                    } else {
-                        2.0
-                    };
-                    w * density(a + h * i as f64)
-                })
-                .sum::<f64>()
-                * h
-                / 3.0
-        };
-        let inside = mass(l_lo.ln(), l_hi.ln());
-        let total = mass(prior.mean - 12.0 * prior.std, prior.mean + 12.0 * prior.std);
-        assert!((inside - 0.95).abs() <= 1e-9, "mass {inside}");
-        assert!((total - 1.0).abs() <= 1e-9, "total {total}");
-    }
-    // The defaults use it for both kernels, at range 1 (model space).
-    let h = HyperPriors::default();
-    assert_eq!(h.kf_lengthscale, LogNormal::paper_lengthscale(1.0));
-    assert_eq!(h.kg_lengthscale, LogNormal::paper_lengthscale(1.0));
-    assert_eq!(h.kf_lengthscale.mean, 0.0);
-    // And the documented vague priors on the rest.
-    assert_eq!((h.kf_variance.mean, h.kf_variance.std), (0.0, 2.0));
-    assert_eq!((h.kg_variance.mean, h.kg_variance.std), (0.0, 2.0));
-    assert_eq!((h.noise_level.mean, h.noise_level.std), (0.1_f64.ln(), 3.0));
 }
 
 fn f64s(v: &Value) -> Vec<f64> {

@@ -8,10 +8,14 @@ use nalgebra::{DMatrix, DVector};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal, StandardNormal};
-use vbo::surrogate::diagnostics::{diagnose, Z95};
+use vbo::surrogate::diagnostics::diagnose;
 use vbo::surrogate::fit::FitSettings;
 use vbo::surrogate::kernel::SquaredExponential;
 use vbo::{Model, SurrogateKind};
+
+/// Φ⁻¹(0.975): `loo_coverage` counts the errors within this many
+/// predictive stds (a central 95% interval).
+const Z95: f64 = 1.959_963_984_540_054;
 
 /// Heteroscedastic 1-D data: quiet on the left, loud on the right.
 fn data(n: usize) -> (Vec<Vec<f64>>, Vec<f64>) {

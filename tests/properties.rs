@@ -2,9 +2,9 @@
 //! sets: N = 5-30 policies in D = 1-3 dimensions kept apart by a minimum
 //! distance, costs a smooth function plus heteroscedastic noise.
 //!
-//! 1. The VHGP bound F (eq. 7), F̂ (eq. 18), and the GP log evidence with
-//!    and without priors are finite, and their analytic gradients match
-//!    central finite differences.
+//! 1. The VHGP bound F (eq. 7) and F̂ (eq. 18) are finite, and their
+//!    analytic gradients match central finite differences (the GP log
+//!    evidence's same property is in src/surrogate/gp/tests.rs).
 //! 2. Fitted models of both kinds predict V ≥ 0 (the total, the latent c*²
 //!    and the noise) inside the box, far outside it and at the training
 //!    points.
@@ -33,7 +33,6 @@ use rand_distr::StandardNormal;
 use vbo::acquisition::{Acquisition, Criterion};
 use vbo::optimizer;
 use vbo::surrogate::fit::{FitSettings, BASE_JITTER};
-use vbo::surrogate::gp;
 use vbo::surrogate::model::{Model, ModelError, SurrogateKind};
 use vbo::surrogate::prior::Priors;
 use vbo::surrogate::vhgp::{self, Layout};
@@ -165,22 +164,6 @@ fn vhgp_parameters(n: usize, d: usize) -> impl Strategy<Value = Vec<f64>> {
         })
 }
 
-/// A GP parameter vector `(log σ_f², log ℓ, log σ_n²)`: σ_f² in
-/// [e^{−1}, e], length scales in [0.1, 1.5], σ_n² in [e^{−5}, e^{−0.5}].
-fn gp_parameters(d: usize) -> impl Strategy<Value = Vec<f64>> {
-    (
-        -1.0..1.0f64,
-        prop::collection::vec(0.1_f64.ln()..1.5_f64.ln(), d),
-        -5.0..-0.5f64,
-    )
-        .prop_map(|(v, l, n)| {
-            let mut p = vec![v];
-            p.extend(l);
-            p.push(n);
-            p
-        })
-}
-
 /// Cases of property 1 (each a few milliseconds).
 const GRADIENT_CASES: u32 = 256;
 
@@ -219,44 +202,6 @@ fn vhgp_bound_is_finite_and_its_gradient_matches_finite_differences() {
         Ok(err_f.max(err_hat))
     });
     println!("VHGP F, F̂: worst relative gradient error {worst:.2e} (tolerance {FD_REL:e})");
-}
-
-/// The GP log evidence, with and without priors, is finite and its
-/// gradient is within [`FD_REL`] of central differences.
-#[test]
-fn gp_evidence_is_finite_and_its_gradient_matches_finite_differences() {
-    let strategy =
-        shape().prop_flat_map(|(n, d, seed)| (Just(n), Just(d), Just(seed), gp_parameters(d)));
-    let worst = check(GRADIENT_CASES, strategy, |(n, d, seed, p)| {
-        let (x, y) = dataset(seed, n, d);
-        let priors = Priors::default();
-        let e = gp::log_marginal_likelihood(&x, &y, &p, BASE_JITTER)
-            .ok_or_else(|| TestCaseError::fail(format!("evidence not computable at {p:?}")))?;
-        prop_assert!(e.value.is_finite(), "evidence = {}", e.value);
-        let f = |q: &[f64]| {
-            gp::log_marginal_likelihood(&x, &y, q, BASE_JITTER).map_or(f64::NAN, |e| e.value)
-        };
-        let err = worst_relative_error(&e.gradient, &central_differences(f, &p));
-        prop_assert!(
-            err <= FD_REL,
-            "evidence gradient off by {err:e} (N = {n}, D = {d})"
-        );
-
-        let mut g = e.gradient.clone();
-        let with_priors_value = e.value + gp::log_prior(&p, &priors, &mut g);
-        prop_assert!(with_priors_value.is_finite());
-        let with_priors = |q: &[f64]| {
-            let mut scratch = vec![0.0; q.len()];
-            f(q) + gp::log_prior(q, &priors, &mut scratch)
-        };
-        let err_priors = worst_relative_error(&g, &central_differences(with_priors, &p));
-        prop_assert!(
-            err_priors <= FD_REL,
-            "evidence + priors gradient off by {err_priors:e} (N = {n}, D = {d})"
-        );
-        Ok(err.max(err_priors))
-    });
-    println!("GP evidence: worst relative gradient error {worst:.2e} (tolerance {FD_REL:e})");
 }
 
 // ---------------------------------------------------------------------------

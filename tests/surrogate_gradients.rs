@@ -1,12 +1,13 @@
 //! Every analytic gradient of the surrogates against central finite
 //! differences, at 20 random settings for D = 1 and D = 3: the VHGP bound F
-//! (eq. 7), F̂ (eq. 18), the GP log marginal likelihood plus priors, and the
-//! predictive moments a*, c*², μ*, σ*² in the input z (eq. 9-10).
+//! (eq. 7), F̂ (eq. 18), and the predictive moments a*, c*², μ*, σ*² in the
+//! input z (eq. 9-10). (The GP log marginal likelihood plus priors is
+//! checked the same way in src/surrogate/gp/tests.rs.)
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use vbo::surrogate::fit::BASE_JITTER;
-use vbo::surrogate::gp::{self, Gp};
+use vbo::surrogate::gp::Gp;
 use vbo::surrogate::prior::Priors;
 use vbo::surrogate::vhgp::{self, Layout, Vhgp};
 use vbo::surrogate::{Prediction, Surrogate};
@@ -114,33 +115,6 @@ fn vhgp_bound_and_bound_with_priors_match_finite_differences() {
             worst.1 <= 1.0,
             "D = {d}: F̂ gradient off by {} tolerances",
             worst.1
-        );
-    }
-}
-
-#[test]
-fn gp_evidence_with_priors_matches_finite_differences() {
-    let priors = Priors::default();
-    for d in [1, 3] {
-        let mut rng = ChaCha8Rng::seed_from_u64(21 + d as u64);
-        let mut worst = 0.0_f64;
-        for _ in 0..SETTINGS {
-            let (x, y) = data(&mut rng, 9, d);
-            let p = gp_params(&mut rng, d);
-            let value = |q: &[f64]| {
-                let mut g = vec![0.0; q.len()];
-                gp::log_marginal_likelihood(&x, &y, q, BASE_JITTER).map_or(f64::NAN, |e| e.value)
-                    + gp::log_prior(q, &priors, &mut g)
-            };
-            let e = gp::log_marginal_likelihood(&x, &y, &p, BASE_JITTER).expect("factorizes");
-            let mut g = e.gradient.clone();
-            gp::log_prior(&p, &priors, &mut g);
-            worst = worst.max(worst_ratio(&g, value, &p));
-        }
-        println!("D = {d}: worst GP evidence error / tolerance {worst:.3}");
-        assert!(
-            worst <= 1.0,
-            "D = {d}: GP gradient off by {worst} tolerances"
         );
     }
 }

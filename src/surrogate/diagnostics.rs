@@ -29,8 +29,8 @@
 use super::linalg::spd_inverse;
 use super::model::{Fitted, Model};
 
-/// The two-sided 95% quantile of the standard normal.
-pub const Z95: f64 = 1.959_963_984_540_054;
+/// The two-sided 95% quantile of the standard normal, Φ⁻¹(0.975).
+const Z95: f64 = 1.959_963_984_540_054;
 
 /// One held-out prediction, in cost units.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -131,5 +131,29 @@ pub fn diagnose(model: &Model) -> Diagnostics {
         loo,
         loo_rmse: (squared / n).sqrt(),
         loo_coverage: inside as f64 / n,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Z95;
+
+    /// Z95 against Φ⁻¹(0.975) found here by bisection on
+    /// Φ(x) = erfc(−x/√2)/2: a mistyped digit moves the coverage of every
+    /// `vbo fit` summary.
+    #[test]
+    fn z95_is_the_975_percent_point_of_the_standard_normal() {
+        let cdf = |x: f64| 0.5 * libm::erfc(-x / std::f64::consts::SQRT_2);
+        let (mut lo, mut hi) = (0.0_f64, 5.0_f64);
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if cdf(mid) < 0.975 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let z = 0.5 * (lo + hi);
+        assert!((Z95 - z).abs() <= 1e-12, "{Z95} vs {z}");
     }
 }

@@ -170,7 +170,7 @@ fn boxes(dim: usize) -> (Vec<f64>, Vec<f64>) {
 /// The log marginal likelihood `log N(y | 0, K + σ_n² I)` at
 /// `p = (log σ_f², log ℓ, log σ_n²)` with the given jitter, and its gradient
 /// in p; `None` if the covariance cannot be factorized.
-pub fn log_marginal_likelihood(
+pub(crate) fn log_marginal_likelihood(
     x: &[Vec<f64>],
     y: &[f64],
     p: &[f64],
@@ -205,11 +205,7 @@ pub fn log_marginal_likelihood(
 /// [`log_marginal_likelihood`] with jitter escalated from
 /// [`BASE_JITTER`](crate::surrogate::fit::BASE_JITTER) by factors of ten until the
 /// factorization succeeds.
-pub fn log_marginal_likelihood_escalating(
-    x: &[Vec<f64>],
-    y: &[f64],
-    p: &[f64],
-) -> Option<Evidence> {
+fn log_marginal_likelihood_escalating(x: &[Vec<f64>], y: &[f64], p: &[f64]) -> Option<Evidence> {
     jitters().find_map(|j| log_marginal_likelihood(x, y, p, j))
 }
 
@@ -411,3 +407,6 @@ impl Surrogate for Gp {
         &self.x
     }
 }
+
+#[cfg(test)]
+mod tests;

@@ -25,7 +25,7 @@ pub struct LogNormal {
 
 impl LogNormal {
     /// `log N(v | m, s²)` at `v = log ψ`, and its derivative in `v`.
-    pub fn log_density(&self, v: f64) -> (f64, f64) {
+    pub(crate) fn log_density(&self, v: f64) -> (f64, f64) {
         let u = (v - self.mean) / self.std;
         let value = -0.5 * u * u - self.std.ln() - 0.5 * (2.0 * std::f64::consts::PI).ln();
         (value, -u / self.std)
@@ -38,7 +38,7 @@ impl LogNormal {
     /// `2 r sinh(z s)`; setting it to exactly `20 r` gives
     /// `s = asinh(10) / z ≈ 1.5297`, i.e. ℓ ∈ [0.0499 r, 20.05 r].
     /// In model space every range is r = 1, so m = 0.
-    pub fn paper_lengthscale(range: f64) -> Self {
+    pub(crate) fn paper_lengthscale(range: f64) -> Self {
         Self {
             mean: range.ln(),
             std: 10.0_f64.asinh() / Z_975,
@@ -64,7 +64,9 @@ pub struct HyperPriors {
 
 impl Default for HyperPriors {
     /// Vague defaults in model space:
-    /// - length scales (both kernels): [`LogNormal::paper_lengthscale`]`(1)`;
+    /// - length scales (both kernels): the paper's prior for range 1
+    ///   (section III.C), `log ℓ ~ N(0, s²)` with `s = asinh(10) / Φ⁻¹(0.975)`,
+    ///   whose 95% region of ℓ is 20 times the range wide;
     /// - `log σ_f² ~ N(0, 2²)`: standardized costs have unit variance, and
     ///   the 95% region is σ_f² ∈ [0.02, 50];
     /// - `log σ_g² ~ N(0, 2²)`: the log noise may vary by e^{±2σ_g} and
@@ -172,5 +174,90 @@ impl Priors {
                 value
             })
             .sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Φ by the complementary error function.
+    fn normal_cdf(x: f64) -> f64 {
+        0.5 * libm::erfc(-x / std::f64::consts::SQRT_2)
+    }
+
+    #[test]
+    fn the_lengthscale_prior_puts_95_percent_on_a_region_20_times_the_range() {
+        // Section III.C: "the width of the 95% region is at least 20 times the
+        // policy parameter range".
+        for range in [1.0, 0.25, 3.0, 40.0] {
+            let prior = LogNormal::paper_lengthscale(range);
+            // The central 95% region of log ℓ, found by bisection on Φ (no
+            // library constant): m ± z s with Φ(z) = 0.975.
+            let (mut lo, mut hi) = (0.0_f64, 5.0_f64);
+            for _ in 0..200 {
+                let mid = 0.5 * (lo + hi);
+                if normal_cdf(mid) < 0.975 {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            let z = 0.5 * (lo + hi);
+            let (l_lo, l_hi) = (
+                (prior.mean - z * prior.std).exp(),
+                (prior.mean + z * prior.std).exp(),
+            );
+            let width = l_hi - l_lo;
+            println!(
+                "range {range}: ℓ's 95% region [{l_lo:.5}, {l_hi:.4}], width {:.6} ranges",
+                width / range
+            );
+            assert!(
+                width >= 20.0 * range * (1.0 - 1e-12),
+                "range {range}: {width}"
+            );
+            // "At least", and no vaguer than needed: 20 to within 1e-9.
+            assert!(
+                (width / range - 20.0).abs() <= 1e-9,
+                "range {range}: {width}"
+            );
+            // Centred on the range itself (in log space).
+            assert!((l_lo * l_hi).sqrt() / range - 1.0 <= 1e-12);
+            // The density is normalized and puts 95% on that region: Simpson
+            // over log ℓ of exp(log_density).
+            let density = |v: f64| prior.log_density(v).0.exp();
+            let mass = |a: f64, b: f64| {
+                let k = 20_000;
+                let h = (b - a) / k as f64;
+                (0..=k)
+                    .map(|i| {
+                        let w = if i == 0 || i == k {
+                            1.0
+                        } else if i % 2 == 1 {
+                            4.0
+                        } else {
+                            2.0
+                        };
+                        w * density(a + h * i as f64)
+                    })
+                    .sum::<f64>()
+                    * h
+                    / 3.0
+            };
+            let inside = mass(l_lo.ln(), l_hi.ln());
+            let total = mass(prior.mean - 12.0 * prior.std, prior.mean + 12.0 * prior.std);
+            assert!((inside - 0.95).abs() <= 1e-9, "mass {inside}");
+            assert!((total - 1.0).abs() <= 1e-9, "total {total}");
+        }
+        // The defaults use it for both kernels, at range 1 (model space).
+        let h = HyperPriors::default();
+        assert_eq!(h.kf_lengthscale, LogNormal::paper_lengthscale(1.0));
+        assert_eq!(h.kg_lengthscale, LogNormal::paper_lengthscale(1.0));
+        assert_eq!(h.kf_lengthscale.mean, 0.0);
+        // And the documented vague priors on the rest.
+        assert_eq!((h.kf_variance.mean, h.kf_variance.std), (0.0, 2.0));
+        assert_eq!((h.kg_variance.mean, h.kg_variance.std), (0.0, 2.0));
+        assert_eq!((h.noise_level.mean, h.noise_level.std), (0.1_f64.ln(), 3.0));
     }
 }
