@@ -175,7 +175,9 @@ fn fig1_and_convergence_from_reduced_runs() {
             "VBO_mean",
             "VBO_std",
         ],
-        vbo::plot::fig1::CURVE_POINTS,
+        // 201 curve points across the box: rows[100] and rows[200] below
+        // are its middle and its end.
+        201,
     );
     // The truth column is the objective's, recomputed here from its trait.
     let objective = vbo::objective::ObjectiveSpec::TwoMinima {

@@ -254,7 +254,9 @@ fn every_phase_a_scenario_can_name_is_a_journal_phase() {
             s.name()
         );
     }
-    assert!(vbo::experiment::journal::PHASES.contains(&vbo::optimizer::RETRY));
+    // A failed policy run again: the phase src/reference/files.md names
+    // (tests/failures.rs checks that a retry run writes it).
+    assert!(vbo::experiment::journal::PHASES.contains(&"retry"));
 }
 
 /// Issue #18 item 1: an observe waits for another observe's lock and, when

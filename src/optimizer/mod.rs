@@ -116,7 +116,7 @@ pub struct RiskSelection {
 }
 
 /// The phase name of a failed policy run again ([`FailurePolicy::Retry`]).
-pub const RETRY: &str = "retry";
+pub(crate) const RETRY: &str = "retry";
 
 /// A failed policy waiting to be run again, and how many more tries it gets
 /// after that one.

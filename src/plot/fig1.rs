@@ -15,7 +15,7 @@ use crate::objective::Truth;
 use crate::scenario::Scenario;
 
 /// Points of the curves across the parameter's box.
-pub const CURVE_POINTS: usize = 201;
+const CURVE_POINTS: usize = 201;
 
 /// One run's panel.
 #[derive(Debug, Clone)]

@@ -105,10 +105,10 @@ pub struct SummaryRecord {
 }
 
 /// Bootstrap resamples per interval.
-pub const BOOTSTRAP_RESAMPLES: usize = 2000;
+pub(crate) const BOOTSTRAP_RESAMPLES: usize = 2000;
 /// The bootstrap's seed (the same for every group, so a summary depends only
 /// on the rows it summarizes).
-pub const BOOTSTRAP_SEED: u64 = 95;
+pub(crate) const BOOTSTRAP_SEED: u64 = 95;
 
 /// Where κ stands in [`KAPPAS`] (unknown κ sort last).
 pub fn kappa_rank(kappa: f64) -> usize {
@@ -209,7 +209,7 @@ pub fn read_csv<T: DeserializeOwned>(path: &Path) -> Result<Vec<T>, StudyError> 
 }
 
 /// The mean and the 95% percentile-bootstrap interval of the mean of `v`.
-pub fn bootstrap_mean(v: &[f64]) -> (f64, f64, f64) {
+pub(crate) fn bootstrap_mean(v: &[f64]) -> (f64, f64, f64) {
     let n = v.len();
     if n == 0 {
         return (f64::NAN, f64::NAN, f64::NAN);
@@ -472,3 +472,6 @@ fn rules_markdown(
         }
     }
 }
+
+#[cfg(test)]
+mod tests;
