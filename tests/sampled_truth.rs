@@ -10,8 +10,11 @@ use std::path::Path;
 
 use vbo::optimizer::{stream, Stream};
 use vbo::scenario::Scenario;
-use vbo::study::truth::{Oracle, TruthSettings, TRUTH_SEED};
+use vbo::study::truth::{Oracle, TruthSettings};
 use vbo::study::KAPPAS;
+
+/// The sampled truth's seed, as src/reference/files.md documents it.
+const TRUTH_SEED: u64 = 0x7275_7468;
 
 fn pendulum() -> Scenario {
     Scenario::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/fig3-pendulum-vbo.toml"))

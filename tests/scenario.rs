@@ -354,3 +354,69 @@ fn design_applies_only_to_random_phases() {
         None,
     );
 }
+
+/// The simulator's own error survives as a typed source (not a string):
+/// from the scenario error down through `ObjectiveError` to the
+/// `PendulumError` or `UbotError` that refused the setting, each found by
+/// `downcast_ref` while walking `source()`.
+#[test]
+fn a_refused_simulator_setting_is_the_scenario_errors_typed_source() {
+    use std::error::Error;
+    use vbo::objective::ObjectiveError;
+    use vbo::sim::pendulum::PendulumError;
+    use vbo::sim::ubot::UbotError;
+
+    /// Every error of the chain, the scenario error first.
+    fn chain(err: &ScenarioError) -> Vec<&(dyn Error + 'static)> {
+        let mut out: Vec<&(dyn Error + 'static)> = vec![err];
+        while let Some(next) = out[out.len() - 1].source() {
+            out.push(next);
+        }
+        out
+    }
+    let shipped = |name: &str| {
+        std::fs::read_to_string(
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("scenarios")
+                .join(name),
+        )
+        .expect("a shipped scenario")
+    };
+
+    let pendulum = shipped("fig3-pendulum-vbo.toml").replacen("mass = 1.0", "mass = 1e-300", 1);
+    let err = Scenario::parse(&pendulum, "pendulum.toml").expect_err("mass 1e-300 is refused");
+    assert!(
+        matches!(err, ScenarioError::Objective { line: 12, .. }),
+        "{err:?}"
+    );
+    let causes = chain(&err);
+    assert!(
+        causes[1].downcast_ref::<ObjectiveError>().is_some(),
+        "{causes:?}"
+    );
+    let setting = causes
+        .iter()
+        .find_map(|e| e.downcast_ref::<PendulumError>())
+        .unwrap_or_else(|| panic!("no PendulumError in {causes:?}"));
+    assert!(
+        matches!(setting, PendulumError::Setting { name: "mass", value, .. } if *value == 1e-300),
+        "{setting:?}"
+    );
+
+    let ubot =
+        shipped("fig6-ubot.toml").replacen("kind = \"ubot\"", "kind = \"ubot\"\ndt = -1.0", 1);
+    let err = Scenario::parse(&ubot, "ubot.toml").expect_err("dt = -1 is refused");
+    let causes = chain(&err);
+    assert!(
+        causes[1].downcast_ref::<ObjectiveError>().is_some(),
+        "{causes:?}"
+    );
+    let setting = causes
+        .iter()
+        .find_map(|e| e.downcast_ref::<UbotError>())
+        .unwrap_or_else(|| panic!("no UbotError in {causes:?}"));
+    assert!(
+        matches!(setting, UbotError::Setting { key: "dt", value, .. } if *value == -1.0),
+        "{setting:?}"
+    );
+}

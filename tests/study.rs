@@ -1,6 +1,7 @@
-//! The comparison study: its truth against published minima and an
-//! independent brute-force scan, sharded runs merged against one unsharded
-//! run (byte for byte), and a killed study finishing only the remaining runs.
+//! The comparison study: its scored selections against an independent
+//! brute-force scan, sharded runs merged against one unsharded run (byte
+//! for byte), and a killed study finishing only the remaining runs. (The
+//! dense truth against the published minima is in src/study/truth.rs.)
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -8,12 +9,15 @@ use std::process::{Command, Stdio};
 use std::time::Instant;
 
 use vbo::acquisition::SelectionRule;
-use vbo::objective::{Branin, Hartmann3, Objective, TwoMinima};
+use vbo::objective::{Branin, Objective, TwoMinima};
 use vbo::optimizer::{stream, Stream};
 use vbo::scenario::Scenario;
 use vbo::study::report::{read_csv, ConvergenceRecord, SelectionRecord};
-use vbo::study::truth::{dense_best, TruthSettings, TRUTH_SEED};
+use vbo::study::truth::TruthSettings;
 use vbo::study::{self, Method, Settings, Shard, KAPPAS};
+
+/// The sampled truth's seed, as src/reference/files.md documents it.
+const TRUTH_SEED: u64 = 0x7275_7468;
 
 fn scenario_file(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -71,71 +75,6 @@ fn settings(seeds: std::ops::RangeInclusive<u64>) -> Settings {
             repeat: 8,
         },
         rules: vec![SelectionRule::Cb],
-    }
-}
-
-#[test]
-fn the_dense_truth_finds_the_published_minima() {
-    let cases: [(&str, Box<dyn Objective>, f64, f64); 3] = [
-        ("fig1-synthetic-vbo.toml", Box::new(TwoMinima), 0.5, 1e-12),
-        ("branin-vbo.toml", Box::new(Branin), 0.397_887, 1e-6),
-        ("hartmann3-vbo.toml", Box::new(Hartmann3), -3.862_78, 1e-5),
-    ];
-    for (file, objective, published, tol) in cases {
-        let scenario = Scenario::load(&scenario_file(file)).expect("loads");
-        let best = dense_best(&scenario, objective.as_ref(), 0.0).expect("dense search");
-        eprintln!(
-            "{file}: κ = 0 best {:.8} at {:?} (published {published})",
-            best.risk, best.theta
-        );
-        assert!(
-            (best.risk - published).abs() < tol,
-            "{file}: {} vs {published}",
-            best.risk
-        );
-    }
-
-    // κ ≠ 0 against a plain scan of 10⁷ points on the 1-D cost, and against
-    // a 1500² scan of Branin (no refinement in either).
-    let fig1 = Scenario::load(&scenario_file("fig1-synthetic-vbo.toml")).expect("loads");
-    let branin = Scenario::load(&scenario_file("branin-vbo.toml")).expect("loads");
-    for kappa in KAPPAS {
-        let risk1 = |x: f64| {
-            let t = TwoMinima.truth(&[x]).expect("truth");
-            t.mean + kappa * t.std
-        };
-        let n = 10_000_000;
-        let scan = (0..=n)
-            .map(|i| risk1(i as f64 / n as f64))
-            .fold(f64::INFINITY, f64::min);
-        let best = dense_best(&fig1, &TwoMinima, kappa).expect("dense");
-        eprintln!(
-            "two_minima κ = {kappa}: dense {:.10}, scan {scan:.10}",
-            best.risk
-        );
-        assert!(best.risk <= scan + 1e-12 && scan - best.risk < 1e-9);
-
-        let risk2 = |x: &[f64]| {
-            let t = Branin.truth(x).expect("truth");
-            t.mean + kappa * t.std
-        };
-        let m = 1500;
-        let mut scan = f64::INFINITY;
-        for i in 0..=m {
-            for j in 0..=m {
-                let x = [
-                    -5.0 + 15.0 * i as f64 / m as f64,
-                    15.0 * j as f64 / m as f64,
-                ];
-                scan = scan.min(risk2(&x));
-            }
-        }
-        let best = dense_best(&branin, &Branin, kappa).expect("dense");
-        eprintln!(
-            "branin κ = {kappa}: dense {:.8} at {:?}, scan {scan:.8}",
-            best.risk, best.theta
-        );
-        assert!(best.risk <= scan + 1e-12 && scan - best.risk < 1e-3);
     }
 }
 

@@ -51,7 +51,7 @@ use crate::optimizer::{self, RiskSelection, SurrogateKind};
 use crate::scenario::{Report, Scenario};
 use crate::surrogate::model::Model;
 use report::{ConvergenceRecord, RunRecord, SelectionRecord, Tables};
-use truth::{Oracle, TruthSettings};
+use truth::{Oracle, TruthError, TruthSettings};
 
 /// The risk attitudes every run is scored at: neutral, two risk-averse, two
 /// risk-seeking (issue #20 scores the selection rules at ±1.5 and ±2).
@@ -70,8 +70,12 @@ pub enum StudyError {
     Empty(String),
     #[error("two scenarios are named {0:?}; a study keys its runs by scenario name")]
     DuplicateScenario(String),
-    #[error("the truth of {scenario}: {reason}")]
-    Truth { scenario: String, reason: String },
+    #[error("the truth of {scenario}: {source}")]
+    Truth {
+        scenario: String,
+        #[source]
+        source: Box<TruthError>,
+    },
     #[error("run {run}: {source}")]
     Run {
         run: String,
@@ -335,11 +339,10 @@ fn check_truth_settings(
         Ok(existing) if existing == text => Ok(()),
         Ok(existing) => Err(StudyError::Truth {
             scenario: out.display().to_string(),
-            reason: format!(
-                "this study folder was scored with other truth settings ({}), not ({}); use another --out or the same --truth-* and --ignorance options",
-                existing.trim().replace('\n', ", "),
-                text.trim().replace('\n', ", ")
-            ),
+            source: Box::new(TruthError::OtherSettings {
+                existing: existing.trim().replace('\n', ", "),
+                wanted: text.trim().replace('\n', ", "),
+            }),
         }),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
             std::fs::create_dir_all(out).map_err(io)?;
@@ -450,7 +453,10 @@ fn run_job(
                 .iter()
                 .find(|b| b.kappa == s.kappa)
                 .ok_or_else(|| scored(format!("no true best for κ = {}", s.kappa)))?;
-            let t = oracle.truth(&s.theta).map_err(&scored)?;
+            let t = oracle.truth(&s.theta).map_err(|source| StudyError::Truth {
+                scenario: scenario_name.clone(),
+                source: Box::new(source),
+            })?;
             let true_risk = t.mean + s.kappa * t.std;
             Ok(SelectionRecord {
                 scenario: scenario_name.clone(),
@@ -482,7 +488,10 @@ fn run_job(
         .iter()
         .map(|r| oracle.truth(&r.theta))
         .collect::<Result<Vec<_>, _>>()
-        .map_err(&scored)?;
+        .map_err(|source| StudyError::Truth {
+            scenario: scenario_name.clone(),
+            source: Box::new(source),
+        })?;
     let mut convergence = Vec::new();
     for best in oracle.best() {
         let mut least = f64::INFINITY;

@@ -17,17 +17,48 @@
 
 use std::path::Path;
 
-use crate::experiment::grid;
 use std::sync::Arc;
+
+use crate::experiment::grid::{self, GridError};
 
 use crate::objective::{Objective, Truth};
 use crate::scenario::Scenario;
 
 use super::StudyError;
 
+/// Why a scenario's truth could not be found or evaluated (reported as
+/// [`StudyError::Truth`], which names the scenario).
+#[derive(Debug, thiserror::Error)]
+pub enum TruthError {
+    #[error("no policy of the dense grid is feasible")]
+    NoFeasiblePolicy,
+    #[error(
+        "the {objective} objective has no truth to score against (its trials are run by hand)"
+    )]
+    ByHand { objective: String },
+    #[error("--truth-repeat must be at least 2, got {repeat}")]
+    Repeat { repeat: usize },
+    #[error("{0}")]
+    Grid(#[source] GridError),
+    #[error("{path}: {source}")]
+    GridCsv {
+        path: String,
+        #[source]
+        source: csv::Error,
+    },
+    #[error("{path}: {reason}")]
+    GridFormat { path: String, reason: String },
+    #[error("{path} has no cells")]
+    NoCells { path: String },
+    #[error("no truth at {theta:?}")]
+    NoTruthAt { theta: Vec<f64> },
+    #[error("this study folder was scored with other truth settings ({existing}), not ({wanted}); use another --out or the same --truth-* and --ignorance options")]
+    OtherSettings { existing: String, wanted: String },
+}
+
 /// The seed of every sampled truth (grid cells and fresh episodes); far from
 /// the small seeds studies use for their runs.
-pub const TRUTH_SEED: u64 = 0x7275_7468;
+pub(crate) const TRUTH_SEED: u64 = 0x7275_7468;
 
 /// How a sampled truth is estimated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -84,9 +115,9 @@ impl Oracle {
         settings: &TruthSettings,
         dir: &Path,
     ) -> Result<Self, StudyError> {
-        let failed = |reason: String| StudyError::Truth {
+        let failed = |source: TruthError| StudyError::Truth {
             scenario: scenario.name().to_owned(),
-            reason,
+            source: Box::new(source),
         };
         let objective = scenario.shared_objective();
         let centre: Vec<f64> = scenario
@@ -108,16 +139,14 @@ impl Oracle {
             });
         }
         if objective.domain().is_empty() {
-            return Err(failed(format!(
-                "the {} objective has no truth to score against (its trials are run by hand)",
-                objective.name()
-            )));
+            return Err(failed(TruthError::ByHand {
+                objective: objective.name().to_owned(),
+            }));
         }
         if settings.repeat < 2 {
-            return Err(failed(format!(
-                "--truth-repeat must be at least 2, got {}",
-                settings.repeat
-            )));
+            return Err(failed(TruthError::Repeat {
+                repeat: settings.repeat,
+            }));
         }
         std::fs::create_dir_all(dir).map_err(|source| StudyError::Io {
             path: dir.display().to_string(),
@@ -137,7 +166,7 @@ impl Oracle {
             &file,
             &mut |_, _| {},
         )
-        .map_err(|e| failed(e.to_string()))?;
+        .map_err(|e| failed(TruthError::Grid(e)))?;
         let cells = read_grid(&file, scenario.space().dim()).map_err(failed)?;
         let best = kappas
             .iter()
@@ -151,7 +180,11 @@ impl Oracle {
                         theta: theta.clone(),
                         risk,
                     })
-                    .ok_or_else(|| failed(format!("{} has no cells", file.display())))
+                    .ok_or_else(|| {
+                        failed(TruthError::NoCells {
+                            path: file.display().to_string(),
+                        })
+                    })
             })
             .collect::<Result<_, _>>()?;
         Ok(Self {
@@ -164,15 +197,17 @@ impl Oracle {
     }
 
     /// The true mean and std of the cost at `theta`.
-    pub fn truth(&self, theta: &[f64]) -> Result<Truth, String> {
+    pub fn truth(&self, theta: &[f64]) -> Result<Truth, TruthError> {
         match self.source {
             Source::Analytic => self
                 .objective
                 .truth(theta)
-                .ok_or_else(|| format!("no truth at {theta:?}")),
+                .ok_or_else(|| TruthError::NoTruthAt {
+                    theta: theta.to_vec(),
+                }),
             Source::Sampled { repeat } => {
                 let c = grid::cell(self.objective.as_ref(), theta, 0, repeat, TRUTH_SEED)
-                    .map_err(|e| e.to_string())?;
+                    .map_err(TruthError::Grid)?;
                 Ok(Truth {
                     mean: c.mean,
                     std: c.var.sqrt(),
@@ -190,11 +225,11 @@ impl Oracle {
 /// The minimum of `mean + κ·std` over the scenario's box (and constraints):
 /// the best of a regular grid of about 10⁶ points, refined by a compass
 /// search that halves its steps until they are 10⁻¹² of the box.
-pub fn dense_best(
+pub(crate) fn dense_best(
     scenario: &Scenario,
     objective: &dyn Objective,
     kappa: f64,
-) -> Result<Best, String> {
+) -> Result<Best, TruthError> {
     let bounds = scenario.space().bounds();
     let d = bounds.len();
     let per_axis = (DENSE_BUDGET.powf(1.0 / d as f64).floor() as usize).max(2);
@@ -218,8 +253,7 @@ pub fn dense_best(
             }
         }
     }
-    let (mut theta, mut value) =
-        best.ok_or_else(|| "no policy of the dense grid is feasible".to_owned())?;
+    let (mut theta, mut value) = best.ok_or(TruthError::NoFeasiblePolicy)?;
     let mut steps: Vec<f64> = bounds
         .iter()
         .map(|(lo, hi)| (hi - lo) / (per_axis - 1) as f64)
@@ -252,27 +286,35 @@ pub fn dense_best(
 }
 
 /// The policies, means and stds of a `vbo grid` file.
-fn read_grid(path: &Path, d: usize) -> Result<Vec<(Vec<f64>, Truth)>, String> {
-    let context = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
-    let mut reader = csv::Reader::from_path(path).map_err(|e| context(&e))?;
-    let headers = reader.headers().map_err(|e| context(&e))?.clone();
+fn read_grid(path: &Path, d: usize) -> Result<Vec<(Vec<f64>, Truth)>, TruthError> {
+    let shown = || path.display().to_string();
+    let csv_error = |source| TruthError::GridCsv {
+        path: shown(),
+        source,
+    };
+    let format = |reason: String| TruthError::GridFormat {
+        path: shown(),
+        reason,
+    };
+    let mut reader = csv::Reader::from_path(path).map_err(csv_error)?;
+    let headers = reader.headers().map_err(csv_error)?.clone();
     let column = |name: &str| {
         headers
             .iter()
             .position(|h| h == name)
-            .ok_or_else(|| context(&format!("no `{name}` column")))
+            .ok_or_else(|| format(format!("no `{name}` column")))
     };
     let (mean, std) = (column("mean")?, column("std")?);
-    let number = |record: &csv::StringRecord, i: usize| -> Result<f64, String> {
+    let number = |record: &csv::StringRecord, i: usize| -> Result<f64, TruthError> {
         record
             .get(i)
             .and_then(|v| v.parse().ok())
-            .ok_or_else(|| context(&format!("column {i} of {record:?} is not a number")))
+            .ok_or_else(|| format(format!("column {i} of {record:?} is not a number")))
     };
     reader
         .records()
         .map(|record| {
-            let record = record.map_err(|e| context(&e))?;
+            let record = record.map_err(csv_error)?;
             let theta = (0..d)
                 .map(|i| number(&record, i))
                 .collect::<Result<_, _>>()?;
@@ -285,4 +327,84 @@ fn read_grid(path: &Path, d: usize) -> Result<Vec<(Vec<f64>, Truth)>, String> {
             ))
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::{Path, PathBuf};
+
+    use super::*;
+    use crate::objective::{Branin, Hartmann3, TwoMinima};
+    use crate::study::KAPPAS;
+
+    fn scenario_file(name: &str) -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("scenarios")
+            .join(name)
+    }
+
+    #[test]
+    fn the_dense_truth_finds_the_published_minima() {
+        let cases: [(&str, Box<dyn Objective>, f64, f64); 3] = [
+            ("fig1-synthetic-vbo.toml", Box::new(TwoMinima), 0.5, 1e-12),
+            ("branin-vbo.toml", Box::new(Branin), 0.397_887, 1e-6),
+            ("hartmann3-vbo.toml", Box::new(Hartmann3), -3.862_78, 1e-5),
+        ];
+        for (file, objective, published, tol) in cases {
+            let scenario = Scenario::load(&scenario_file(file)).expect("loads");
+            let best = dense_best(&scenario, objective.as_ref(), 0.0).expect("dense search");
+            eprintln!(
+                "{file}: κ = 0 best {:.8} at {:?} (published {published})",
+                best.risk, best.theta
+            );
+            assert!(
+                (best.risk - published).abs() < tol,
+                "{file}: {} vs {published}",
+                best.risk
+            );
+        }
+
+        // κ ≠ 0 against a plain scan of 10⁷ points on the 1-D cost, and against
+        // a 1500² scan of Branin (no refinement in either).
+        let fig1 = Scenario::load(&scenario_file("fig1-synthetic-vbo.toml")).expect("loads");
+        let branin = Scenario::load(&scenario_file("branin-vbo.toml")).expect("loads");
+        for kappa in KAPPAS {
+            let risk1 = |x: f64| {
+                let t = TwoMinima.truth(&[x]).expect("truth");
+                t.mean + kappa * t.std
+            };
+            let n = 10_000_000;
+            let scan = (0..=n)
+                .map(|i| risk1(i as f64 / n as f64))
+                .fold(f64::INFINITY, f64::min);
+            let best = dense_best(&fig1, &TwoMinima, kappa).expect("dense");
+            eprintln!(
+                "two_minima κ = {kappa}: dense {:.10}, scan {scan:.10}",
+                best.risk
+            );
+            assert!(best.risk <= scan + 1e-12 && scan - best.risk < 1e-9);
+
+            let risk2 = |x: &[f64]| {
+                let t = Branin.truth(x).expect("truth");
+                t.mean + kappa * t.std
+            };
+            let m = 1500;
+            let mut scan = f64::INFINITY;
+            for i in 0..=m {
+                for j in 0..=m {
+                    let x = [
+                        -5.0 + 15.0 * i as f64 / m as f64,
+                        15.0 * j as f64 / m as f64,
+                    ];
+                    scan = scan.min(risk2(&x));
+                }
+            }
+            let best = dense_best(&branin, &Branin, kappa).expect("dense");
+            eprintln!(
+                "branin κ = {kappa}: dense {:.8} at {:?}, scan {scan:.8}",
+                best.risk, best.theta
+            );
+            assert!(best.risk <= scan + 1e-12 && scan - best.risk < 1e-3);
+        }
+    }
 }
