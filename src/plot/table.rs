@@ -5,6 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use super::PlotError;
+use crate::experiment::table as csv_out;
 
 /// A CSV file's header and rows.
 #[derive(Debug, Clone)]
@@ -155,22 +156,21 @@ impl Table {
 }
 
 /// Writes a CSV: `header`, then `rows` (numbers in Rust's shortest
-/// round-trip form).
+/// round-trip form), through the one CSV writer
+/// ([`crate::experiment::table`]) that journals and grids use.
 pub fn write(path: &Path, header: &[&str], rows: &[Vec<String>]) -> Result<(), PlotError> {
     super::ensure_parent(path)?;
-    let err = |e: csv::Error| PlotError::Data {
-        path: path.display().to_string(),
-        message: e.to_string(),
-    };
-    let mut writer = csv::Writer::from_path(path).map_err(err)?;
-    writer.write_record(header).map_err(err)?;
-    for row in rows {
-        writer.write_record(row).map_err(err)?;
-    }
-    writer.flush().map_err(|source| PlotError::Io {
+    let io = |source| PlotError::Io {
         path: path.display().to_string(),
         source,
-    })
+    };
+    let file = std::io::BufWriter::new(std::fs::File::create(path).map_err(io)?);
+    let mut out = csv_out::Table::new(file, header).map_err(io)?;
+    for row in rows {
+        out.row(row).map_err(io)?;
+    }
+    out.finish().map_err(io)?;
+    Ok(())
 }
 
 /// One CSV row from numbers.
@@ -181,4 +181,44 @@ pub fn row(values: &[f64]) -> Vec<String> {
 /// The file line a row was read from (for messages).
 fn line(r: &csv::StringRecord) -> u64 {
     r.position().map_or(0, csv::Position::line)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The figures' CSVs are the bytes the `csv` crate wrote for them before
+    /// they moved to the one writer: for records of two or more fields its
+    /// default quoting (a field with a comma, a quote or a line break) and
+    /// `\n` terminator are the same, on awkward labels and on numbers.
+    #[test]
+    fn the_figure_csvs_are_the_bytes_the_csv_crate_writes() {
+        let header = ["label", "kappa", "mean"];
+        let mut rows = vec![
+            vec!["VBO".to_owned(), "-1.5".to_owned(), "0.1".to_owned()],
+            vec!["a, b".to_owned(), "2".to_owned(), "1e300".to_owned()],
+            vec!["say \"hi\"".to_owned(), String::new(), "NaN".to_owned()],
+            vec![
+                "two\nlines".to_owned(),
+                "cr\r".to_owned(),
+                " padded ".to_owned(),
+            ],
+        ];
+        rows.push(row(&[1.0, 1e-7, -0.0]));
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("figure.csv");
+        write(&path, &header, &rows).expect("writes");
+        let mut writer = csv::Writer::from_writer(Vec::new());
+        writer.write_record(header).expect("header");
+        for r in &rows {
+            writer.write_record(r).expect("row");
+        }
+        let expected = writer.into_inner().expect("bytes");
+        let written = std::fs::read(&path).expect("reads");
+        assert_eq!(
+            String::from_utf8_lossy(&written),
+            String::from_utf8_lossy(&expected)
+        );
+        assert_eq!(written, expected);
+    }
 }
