@@ -83,7 +83,7 @@
 //! their fresh trials and the calibration report (`calibration.csv`).
 //!
 //! Reference: the scenario keys, the file contracts and the error catalogue
-//! are in [`reference`].
+//! are in [`reference`](mod@reference).
 
 pub mod acquisition;
 pub mod design;

@@ -1,6 +1,6 @@
 //! The one CSV writer: journals, selections, grids, `vbo eval`, `vbo
 //! suggest`, predictions and the figures' CSVs all write their rows through
-//! [`line`], so quoting and number formatting are the same in every file.
+//! [`line()`], so quoting and number formatting are the same in every file.
 //! (The study's tables are serde records written by the `csv` crate, whose
 //! floats are `ryu`'s `1.0` and `1e-7` where [`numbers`] writes `1` and
 //! `0.0000001`: moving them here would change every study table.)

@@ -75,7 +75,7 @@ impl DcMotor {
 
     /// Checks the constants against their physical ranges, naming the
     /// field by its TOML key from `keys` (in field order).
-    pub fn check(&self, keys: [&'static str; 5]) -> Result<(), UbotError> {
+    pub(crate) fn check(&self, keys: [&'static str; 5]) -> Result<(), UbotError> {
         in_range(keys[0], self.supply_voltage, 1.0, 100.0, "V")?;
         in_range(keys[1], self.torque_constant, 1e-4, 10.0, "N m/A")?;
         in_range(keys[2], self.resistance, 1e-3, 1e3, "Ω")?;
@@ -84,7 +84,7 @@ impl DcMotor {
     }
 
     /// The motor with terminal voltage `voltage` (clamped to the supply).
-    pub fn drive_voltage(&self, voltage: f64, rate: f64) -> MotorOutput {
+    pub(crate) fn drive_voltage(&self, voltage: f64, rate: f64) -> MotorOutput {
         let v = voltage.clamp(-self.supply_voltage, self.supply_voltage);
         let current = (v - self.back_emf_constant() * rate) / self.resistance;
         MotorOutput {
@@ -98,7 +98,7 @@ impl DcMotor {
     /// (current control): the voltage that would give it, clamped to the
     /// supply, so the torque saturates at what the supply allows at this
     /// speed (the stall torque at rest, less as back-EMF grows).
-    pub fn drive_torque(&self, torque: f64, rate: f64) -> MotorOutput {
+    pub(crate) fn drive_torque(&self, torque: f64, rate: f64) -> MotorOutput {
         let current = torque / self.joint_torque_constant();
         self.drive_voltage(
             current * self.resistance + self.back_emf_constant() * rate,
@@ -146,7 +146,7 @@ impl ViscousDrive {
 impl DcMotor {
     /// The voltage law `V = v0 − kd ω` at the current rate `rate` as a
     /// [`ViscousDrive`].
-    pub fn viscous(&self, v0: f64, kd: f64, rate: f64) -> ViscousDrive {
+    pub(crate) fn viscous(&self, v0: f64, kd: f64, rate: f64) -> ViscousDrive {
         let kg = self.back_emf_constant();
         let r = self.resistance;
         let eta = self.efficiency;
