@@ -16,11 +16,9 @@
 //!   beat the best cell, so a sampled regret can be slightly negative.
 
 use std::path::Path;
-
 use std::sync::Arc;
 
 use crate::experiment::grid::{self, GridError};
-
 use crate::objective::{Objective, Truth};
 use crate::scenario::Scenario;
 
