@@ -9,23 +9,8 @@ use rand_chacha::ChaCha8Rng;
 use vbo::surrogate::fit::BASE_JITTER;
 use vbo::surrogate::vhgp::{self, Layout};
 
-/// Eq. 1, written out again here.
-fn se(variance: f64, ls: &[f64], a: &[f64], b: &[f64]) -> f64 {
-    let r2: f64 = a
-        .iter()
-        .zip(b)
-        .zip(ls)
-        .map(|((a, b), l)| ((a - b) / l).powi(2))
-        .sum();
-    variance * (-0.5 * r2).exp()
-}
-
-fn gram(variance: f64, ls: &[f64], x: &[Vec<f64>], jitter: f64) -> DMatrix<f64> {
-    let n = x.len();
-    DMatrix::from_fn(n, n, |i, j| {
-        se(variance, ls, &x[i], &x[j]) + if i == j { jitter } else { 0.0 }
-    })
-}
+mod common;
+use common::dense::gram;
 
 fn dense_bound(x: &[Vec<f64>], y: &[f64], p: &[f64], jitter: f64) -> f64 {
     let n = x.len();

@@ -4,11 +4,14 @@
 //! factor), and its analytic gradient against central finite differences,
 //! both as a property over random data sets and at fixed random settings.
 
+#[path = "../../../tests/common/mod.rs"]
+mod common;
+
 /// The evidence against `log N(y; 0, K + σ_n² I)` computed densely, and the
 /// saved-model path (`Gp::from_parts`) against the same, with and without
 /// the hand-written priors.
 mod dense {
-    use nalgebra::{DMatrix, DVector};
+
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
@@ -17,44 +20,7 @@ mod dense {
     use crate::surrogate::kernel::SquaredExponential;
     use crate::surrogate::prior::{HyperPriors, Priors};
 
-    const LN_2PI: f64 = 1.837_877_066_409_345_5;
-
-    /// `log N(v | m, s²)` written out.
-    fn log_normal(v: f64, m: f64, s: f64) -> f64 {
-        -(v - m) * (v - m) / (2.0 * s * s) - s.ln() - 0.5 * LN_2PI
-    }
-
-    /// Eq. 1 again.
-    fn se(variance: f64, ls: &[f64], a: &[f64], b: &[f64]) -> f64 {
-        let r2: f64 = a
-            .iter()
-            .zip(b)
-            .zip(ls)
-            .map(|((a, b), l)| ((a - b) / l).powi(2))
-            .sum();
-        variance * (-0.5 * r2).exp()
-    }
-
-    fn gram(variance: f64, ls: &[f64], x: &[Vec<f64>], diagonal: f64) -> DMatrix<f64> {
-        let n = x.len();
-        DMatrix::from_fn(n, n, |i, j| {
-            se(variance, ls, &x[i], &x[j]) + if i == j { diagonal } else { 0.0 }
-        })
-    }
-
-    /// `log N(y; 0, A)` from `A⁻¹` and `det A` (LU), no Cholesky.
-    fn dense_log_density(a: &DMatrix<f64>, y: &[f64]) -> f64 {
-        let yv = DVector::from_column_slice(y);
-        let a_inv = a.clone().try_inverse().expect("invertible");
-        -0.5 * yv.dot(&(&a_inv * &yv)) - 0.5 * a.determinant().ln() - 0.5 * y.len() as f64 * LN_2PI
-    }
-
-    /// The GP evidence at `p = (log σ_f², log ℓ, log σ_n²)`.
-    fn dense_evidence(x: &[Vec<f64>], y: &[f64], p: &[f64], jitter: f64) -> f64 {
-        let d = x[0].len();
-        let ls: Vec<f64> = p[1..=d].iter().map(|v| v.exp()).collect();
-        dense_log_density(&gram(p[0].exp(), &ls, x, p[d + 1].exp() + jitter), y)
-    }
+    use super::common::dense::{dense_evidence, log_normal};
 
     fn data(rng: &mut ChaCha8Rng, n: usize, d: usize) -> (Vec<Vec<f64>>, Vec<f64>) {
         let x: Vec<Vec<f64>> = (0..n)
@@ -114,116 +80,16 @@ mod dense {
 /// costs a smooth function plus heteroscedastic noise; a fixed number of
 /// cases from a fixed proptest seed, no failure files.
 mod properties {
-    use std::cell::Cell;
 
     use proptest::prelude::*;
-    use proptest::test_runner::{Config, RngSeed, TestRunner};
-    use rand::{Rng, SeedableRng};
-    use rand_chacha::ChaCha8Rng;
-    use rand_distr::StandardNormal;
 
     use crate::surrogate::fit::BASE_JITTER;
     use crate::surrogate::gp;
     use crate::surrogate::prior::Priors;
 
-    /// Runs `property` on `cases` values of `strategy` from a fixed seed, with
-    /// no failure files, and returns the largest of the values it measured.
-    /// Panics with the minimal failing input if a case fails.
-    fn check<S>(
-        cases: u32,
-        strategy: S,
-        property: impl Fn(S::Value) -> Result<f64, TestCaseError>,
-    ) -> f64
-    where
-        S: Strategy,
-        S::Value: std::fmt::Debug,
-    {
-        let config = Config {
-            cases,
-            failure_persistence: None,
-            rng_seed: RngSeed::Fixed(0x5eed_0010),
-            ..Config::default()
-        };
-        let worst = Cell::new(0.0_f64);
-        let outcome = TestRunner::new(config).run(&strategy, |value| {
-            let measured = property(value)?;
-            worst.set(worst.get().max(measured));
-            Ok(())
-        });
-        if let Err(e) = outcome {
-            panic!("{e}");
-        }
-        worst.get()
-    }
-
-    /// `n` points in `[0, 1]^d` at least `0.25 n^{−1/d}` apart (a quarter of
-    /// the spacing of a regular grid, so rejection sampling always finishes),
-    /// and costs `Σ_d [sin(3 z_d + φ_d) + ½ z_d²]` plus noise of standard
-    /// deviation `0.05 e^{1.5 z_0}` (0.05 to 0.22: heteroscedastic).
-    fn dataset(seed: u64, n: usize, d: usize) -> (Vec<Vec<f64>>, Vec<f64>) {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let min_dist = 0.25 * (n as f64).powf(-1.0 / d as f64);
-        let mut x: Vec<Vec<f64>> = Vec::with_capacity(n);
-        while x.len() < n {
-            let z: Vec<f64> = (0..d).map(|_| rng.gen::<f64>()).collect();
-            let far = x.iter().all(|p| {
-                let r2: f64 = p.iter().zip(&z).map(|(a, b)| (a - b) * (a - b)).sum();
-                r2.sqrt() >= min_dist
-            });
-            if far {
-                x.push(z);
-            }
-        }
-        let phase: Vec<f64> = (0..d).map(|_| 6.0 * rng.gen::<f64>()).collect();
-        let y = x
-            .iter()
-            .map(|z| {
-                let smooth: f64 = z
-                    .iter()
-                    .zip(&phase)
-                    .map(|(v, p)| (3.0 * v + p).sin() + 0.5 * v * v)
-                    .sum();
-                let noise: f64 = rng.sample(StandardNormal);
-                smooth + 0.05 * (1.5 * z[0]).exp() * noise
-            })
-            .collect();
-        (x, y)
-    }
-
-    /// A data set's shape and seed: N in 5..=30, D in 1..=3.
-    fn shape() -> impl Strategy<Value = (usize, usize, u64)> {
-        (5usize..=30, 1usize..=3, any::<u64>())
-    }
-
-    /// The finite-difference step in every log parameter.
-    const FD_STEP: f64 = 1e-5;
-    /// The allowed `|analytic − central| / max(|analytic|, scale)`.
-    const FD_REL: f64 = 1e-5;
-
-    /// Central differences of `f` at `p`, step [`FD_STEP`] in every coordinate.
-    fn central_differences(f: impl Fn(&[f64]) -> f64, p: &[f64]) -> Vec<f64> {
-        (0..p.len())
-            .map(|i| {
-                let mut up = p.to_vec();
-                let mut down = p.to_vec();
-                up[i] += FD_STEP;
-                down[i] -= FD_STEP;
-                (f(&up) - f(&down)) / (2.0 * FD_STEP)
-            })
-            .collect()
-    }
-
-    /// The worst `|g_i − fd_i| / max(|g_i|, scale)` with
-    /// `scale = 1e-3 max(‖g‖∞, 1)`: a component near zero is held to a
-    /// thousandth of the largest one (or of one nat), not to itself.
-    fn worst_relative_error(analytic: &[f64], fd: &[f64]) -> f64 {
-        let scale = 1e-3 * analytic.iter().fold(1.0_f64, |m, g| m.max(g.abs()));
-        analytic
-            .iter()
-            .zip(fd)
-            .map(|(g, f)| (g - f).abs() / g.abs().max(scale))
-            .fold(0.0, f64::max)
-    }
+    use super::common::property::{
+        central_differences, check, dataset, shape, worst_relative_error, FD_REL,
+    };
 
     /// A GP parameter vector `(log σ_f², log ℓ, log σ_n²)`: σ_f² in
     /// [e^{−1}, e], length scales in [0.1, 1.5], σ_n² in [e^{−5}, e^{−0.5}].
