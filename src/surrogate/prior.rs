@@ -186,6 +186,34 @@ mod tests {
         0.5 * libm::erfc(-x / std::f64::consts::SQRT_2)
     }
 
+    /// `--priors` and model.json's `priors`: `none` and `null` mean no
+    /// priors (F alone), `default` and an object the log-normal priors, a
+    /// typo an error naming it; a round trip keeps a non-default prior
+    /// (mutation testing found none of this checked).
+    #[test]
+    fn priors_parse_from_the_flag_and_the_file_and_round_trip() {
+        assert_eq!("none".parse::<Priors>(), Ok(Priors::None));
+        assert_eq!("default".parse::<Priors>(), Ok(Priors::default()));
+        assert_eq!(
+            "paper".parse::<Priors>(),
+            Err(UnknownPriors("paper".to_owned()))
+        );
+        assert_eq!(Priors::from(None), Priors::None);
+        let custom = HyperPriors {
+            kf_variance: LogNormal {
+                mean: 0.5,
+                std: 2.0,
+            },
+            ..HyperPriors::default()
+        };
+        assert_eq!(Priors::from(Some(custom)), Priors::LogNormal(custom));
+        let json = serde_json::to_string(&Priors::LogNormal(custom)).expect("serialize");
+        let back: Priors = serde_json::from_str(&json).expect("parse");
+        assert_eq!(back, Priors::LogNormal(custom));
+        let none: Priors = serde_json::from_str("null").expect("parse null");
+        assert_eq!(none, Priors::None);
+    }
+
     #[test]
     fn the_lengthscale_prior_puts_95_percent_on_a_region_20_times_the_range() {
         // Section III.C: "the width of the 95% region is at least 20 times the
