@@ -205,7 +205,14 @@ $(R)/study-risk-pendulum/summary.md: scenarios/fig3-pendulum-vbo.toml $(VBO)
 	rm -rf $(@D)
 	$(VBO) study scenarios/fig3-pendulum-vbo.toml --methods vbo --seeds 101..120 --ignorance 1 --out $(@D)
 
-STUDIES := $(R)/study-main/summary.md $(R)/study-synthetic/summary.md $(R)/study-risk-pendulum/summary.md
+# Issue #19: VBO on Hartmann-3 in batches of 4 (every run is `vbo run
+# --workers 4`), paired by seed with study-synthetic's one-at-a-time runs.
+$(R)/study-hartmann-w4/summary.md: scenarios/hartmann3-vbo.toml $(VBO)
+	rm -rf $(@D)
+	$(VBO) study $< --methods vbo --seeds 1..20 --workers 4 --out $(@D)
+
+STUDIES := $(R)/study-main/summary.md $(R)/study-synthetic/summary.md $(R)/study-risk-pendulum/summary.md \
+    $(R)/study-hartmann-w4/summary.md
 DOCS_INPUTS := $(R)/study-risk-tune/summary.md $(R)/study-risk-heldout/summary.md $(R)/fig3-risk/done \
     $(STUDIES) $(R)/fig2/grid.csv $(R)/fig4/fig4.png
 
@@ -220,6 +227,7 @@ define docs_tables
 	$(DOCS) $(1) STUDY.md study-pendulum study $(R)/study-main/summary.md fig3-pendulum-vbo
 	$(DOCS) $(1) STUDY.md study-branin study $(R)/study-synthetic/summary.md branin-vbo
 	$(DOCS) $(1) STUDY.md study-hartmann3 study $(R)/study-synthetic/summary.md hartmann3-vbo
+	$(DOCS) $(1) STUDY.md workers workers $(R)/study-synthetic $(R)/study-hartmann-w4 hartmann3-vbo
 	$(DOCS) $(1) REPRODUCTION.md fig2 grid $(VBO) scenarios/fig2-pendulum-grid.toml $(R)/fig2/grid.csv
 	$(DOCS) $(1) REPRODUCTION.md fig4-selections fig4 $(R)/fig4/fig4-episodes.csv
 	$(DOCS) $(1) REPRODUCTION.md fig3 pendulum $(VBO) $(R)/fig3-risk $(RISK_SEEDS)

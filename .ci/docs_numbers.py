@@ -17,6 +17,9 @@ commands:
     grid VBO SCENARIO GRID.csv   Fig. 2's table (runs vbo eval)
     fig4 EPISODES.csv            Fig. 4's seed-1 selections
     pendulum VBO RUNS SEEDS      the pendulum risk table (runs vbo eval)
+    workers ONE MANY SCENARIO    batched runs against one-at-a-time ones:
+                                 the vbo rows of two studies' metrics.csv
+                                 (`vbo study --workers W`), paired by seed
 
 The fast tables are tests/docs_numbers.rs's (run by `cargo test`).
 Python 3 standard library only.
@@ -384,6 +387,49 @@ def pendulum(vbo, runs, seeds):
     return "\n".join(rows) + "\n"
 
 
+def bootstrap(values, resamples=2000, seed=95):
+    """The mean and a 95% percentile bootstrap interval (seeded)."""
+    import random
+
+    rng = random.Random(seed)
+    n = len(values)
+    means = sorted(sum(rng.choice(values) for _ in range(n)) / n for _ in range(resamples))
+    return sum(values) / n, means[int(0.025 * resamples)], means[int(math.ceil(0.975 * resamples)) - 1]
+
+
+def workers(one, many, scenario):
+    """Per κ: the mean regret of VBO's eq.-19 selection at W = 1 (study ONE)
+    and at W (study MANY), and their per-seed difference W − 1, each with a
+    95% bootstrap interval, and the seeds W was worse / better on."""
+    def regrets(study_dir):
+        with open(f"{study_dir}/metrics.csv", encoding="utf-8") as f:
+            rows = [
+                r for r in csv.DictReader(f)
+                if r["scenario"] == scenario and r["method"] == "vbo" and r.get("rule", "cb") == "cb"
+            ]
+        return {(int(r["seed"]), float(r["kappa"])): float(r["regret"]) for r in rows}
+
+    a, b = regrets(one), regrets(many)
+    if sorted(a) != sorted(b):
+        raise SystemExit(f"{one} and {many} do not hold the same seeds and κ of {scenario}")
+    seeds = sorted({s for s, _ in a})
+    out = [
+        f"{len(seeds)} seeds; regret of the κ selection (eq. 19) against the true best, mean [95% bootstrap].",
+        "",
+        "| κ | W = 1 | batched | batched − W = 1, paired | seeds worse / better |",
+        "|---|---|---|---|---|",
+    ]
+    fmt = lambda m: f"{m[0]:.4f} [{m[1]:.4f}, {m[2]:.4f}]"
+    for kappa in sorted({k for _, k in a}, key=lambda k: (k < 0, abs(k))):
+        x = [a[(s, kappa)] for s in seeds]
+        y = [b[(s, kappa)] for s in seeds]
+        d = [q - p for p, q in zip(x, y)]
+        worse = sum(v > 1e-12 for v in d)
+        better = sum(v < -1e-12 for v in d)
+        out.append(f"| {kappa:g} | {fmt(bootstrap(x))} | {fmt(bootstrap(y))} | {fmt(bootstrap(d))} | {worse} / {better} |")
+    return "\n".join(out) + "\n"
+
+
 def block(text, name):
     start = text.index(f"{OPEN}{name} -->\n") + len(f"{OPEN}{name} -->\n")
     end = text.index(CLOSE, start)
@@ -392,7 +438,7 @@ def block(text, name):
 
 def main(argv):
     mode, doc, name, command, *args = argv
-    commands = {"rules": rules, "study": study, "verdict": verdict, "fig1": fig1, "grid": grid, "fig4": fig4, "pendulum": pendulum}
+    commands = {"rules": rules, "study": study, "verdict": verdict, "fig1": fig1, "grid": grid, "fig4": fig4, "pendulum": pendulum, "workers": workers}
     table = commands[command](*args)
     text = open(doc, encoding="utf-8").read()
     start, end = block(text, name)

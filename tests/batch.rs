@@ -207,3 +207,81 @@ fn the_believer_of_a_vhgp_shrinks_the_latent_variance_by_one_trial() {
     );
     assert_eq!(believer.training_inputs().len(), 15);
 }
+
+/// The believer's gradient path (what the acquisition's SLSQP follows) is
+/// its value path: on a 2-D VHGP with two pending policies,
+/// `predict_with_gradient` returns `predict`'s values (to rounding) and gradients equal
+/// to central differences of `predict`; its dimension and σ_f are the
+/// base's. (A believer that answered its gradient from the base, or in 1-D
+/// only, passed the 1-D value tests above.)
+#[test]
+fn the_believers_gradients_are_central_differences_of_its_predictions() {
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let x: Vec<Vec<f64>> = (0..14)
+        .map(|_| vec![rand::Rng::gen::<f64>(&mut rng), rand::Rng::gen(&mut rng)])
+        .collect();
+    let y: Vec<f64> = x
+        .iter()
+        .map(|v| 3.0 * (4.0 * v[0]).sin() + 2.0 * v[1] * v[1] + 0.1 * (17.0 * v[0]).cos())
+        .collect();
+    let model = Model::fit(
+        SurrogateKind::Vhgp,
+        vec!["a".to_owned(), "b".to_owned()],
+        &[(0.0, 1.0), (0.0, 1.0)],
+        Vec::new(),
+        &x,
+        &y,
+        &FitSettings::default(),
+        &mut ChaCha8Rng::seed_from_u64(1),
+    )
+    .expect("fit");
+    let base = model.surrogate();
+    let believer = model
+        .believer(&[vec![0.3, 0.6], vec![0.7, 0.2]])
+        .expect("believer");
+    assert_eq!(believer.dim(), 2);
+    assert_eq!(believer.cost_signal_std(), base.cost_signal_std());
+    assert!(
+        (base.cost_signal_std() - 1.0).abs() > 1e-3,
+        "σ_f happens to be 1"
+    );
+    let h = 1e-6;
+    for z in [[0.31, 0.58], [0.5, 0.5], [0.68, 0.25], [0.1, 0.9]] {
+        let p = believer.predict(&z);
+        let (q, g) = believer.predict_with_gradient(&z);
+        for (a, b) in [
+            (p.latent_mean, q.latent_mean),
+            (p.latent_var, q.latent_var),
+            (p.noise_log_mean, q.noise_log_mean),
+            (p.noise_log_var, q.noise_log_var),
+        ] {
+            assert!(
+                (a - b).abs() <= 1e-9 * (1e-3 + a.abs()),
+                "at {z:?}: {p:?} vs {q:?}"
+            );
+        }
+        // Near a pending policy the believer's c*² is below the base's, so
+        // a gradient taken from the base would be off.
+        for d in 0..2 {
+            let (mut up, mut down) = (z, z);
+            up[d] += h;
+            down[d] -= h;
+            let (pu, pd) = (believer.predict(&up), believer.predict(&down));
+            let fd_mean = (pu.latent_mean - pd.latent_mean) / (2.0 * h);
+            let fd_var = (pu.latent_var - pd.latent_var) / (2.0 * h);
+            let close = |a: f64, b: f64| (a - b).abs() <= 1e-5 * (1.0 + b.abs());
+            assert!(
+                close(g.latent_mean[d], fd_mean),
+                "∂a*/∂z{d} at {z:?}: {} vs {fd_mean}",
+                g.latent_mean[d]
+            );
+            assert!(
+                close(g.latent_var[d], fd_var),
+                "∂c*²/∂z{d} at {z:?}: {} vs {fd_var}",
+                g.latent_var[d]
+            );
+        }
+    }
+    let near = believer.predict(&[0.3, 0.6]).latent_var;
+    assert!(near < 0.9 * base.predict(&[0.3, 0.6]).latent_var);
+}

@@ -75,6 +75,7 @@ fn settings(seeds: std::ops::RangeInclusive<u64>) -> Settings {
             repeat: 8,
         },
         rules: vec![SelectionRule::Cb],
+        workers: 1,
     }
 }
 
@@ -337,4 +338,52 @@ fn a_killed_study_reruns_only_the_unfinished_runs() {
     let status = args(&uninterrupted).status().expect("runs");
     assert!(status.success());
     assert!(read(&out, "summary.csv") == read(&uninterrupted, "summary.csv"));
+}
+
+/// `vbo study --workers W` (issue #19's batching cost is measured this way):
+/// every run is `vbo run --workers W`'s, byte for byte, not the
+/// one-at-a-time run, and a folder holds one W.
+#[test]
+fn a_study_with_workers_runs_every_run_in_batches_of_w() {
+    use vbo::experiment::{self, RunOptions};
+    let scenario = parse(&small("fig1-synthetic-vbo.toml", "fig1-small", 4, 4));
+    let mut batched = settings(1..=1);
+    batched.methods = vec![Method::Vbo];
+    batched.workers = 2;
+    let root = tempfile::tempdir().expect("tempdir");
+    let out = root.path().join("study-w2");
+    study::run(
+        std::slice::from_ref(&scenario),
+        &batched,
+        &out,
+        None,
+        &|_| {},
+    )
+    .expect("study at W = 2");
+    let journal = read(&out.join("runs/fig1-small/vbo/seed1"), "evaluations.csv");
+
+    let variant = Method::Vbo.variant(&scenario);
+    let by_hand = |workers: usize| {
+        let dir = root.path().join(format!("run-w{workers}"));
+        let options = RunOptions {
+            seed: 1,
+            out: dir.clone(),
+            resume: false,
+            force: false,
+            stop: None,
+        };
+        experiment::run_batched(&variant, &options, workers, &mut |_| {}).expect("run");
+        read(&dir, "evaluations.csv")
+    };
+    assert!(
+        journal == by_hand(2),
+        "the study's run is not `vbo run --workers 2`'s"
+    );
+    assert!(journal != by_hand(1), "W = 2 gave the one-at-a-time run");
+
+    // The finished runs are skipped on a rerun, so another W is refused
+    // rather than mixed in.
+    let err = study::run(&[scenario], &settings(1..=1), &out, None, &|_| {})
+        .expect_err("a W = 1 rerun into a W = 2 folder");
+    assert!(err.to_string().contains("workers = 2"), "{err}");
 }

@@ -39,6 +39,11 @@ pub(crate) struct PlanArgs {
     /// with eq. 19 on the same models.
     #[arg(long = "ignorance")]
     pub(crate) ignorance: Vec<f64>,
+    /// Every run evaluates W trials at once, as `vbo run --workers W`
+    /// (its files depend only on the seed and W; 1 is the one-at-a-time
+    /// run). A study folder holds one W.
+    #[arg(long, value_name = "W", default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=1024))]
+    pub(crate) workers: u64,
 }
 
 #[derive(Args, Debug)]
@@ -89,6 +94,7 @@ pub(crate) fn study(plan: PlanArgs, shard: Option<vbo::study::Shard>) -> anyhow:
                 check_ignorance(ignorance).map(|()| SelectionRule::Risk { ignorance })
             }))
             .collect::<Result<_, _>>()?,
+        workers: plan.workers as usize,
     };
     let bar = ProgressBar::new(0);
     bar.set_style(

@@ -1,7 +1,8 @@
 //! The comparison study (`vbo study`, `vbo batch`): VBO vs standard BO vs
 //! random search over many seeds, scored against the objectives' truth.
 //!
-//! Every (scenario, method, seed) is one run of [`crate::experiment::run`]
+//! Every (scenario, method, seed) is one run of
+//! [`crate::experiment::run_batched`] (at the settings' `workers`, 1 by default)
 //! in its own folder `DIR/runs/<scenario>/<method>/seed<k>/` (its journal,
 //! model and selections), plus the run's scored rows. A run's `run.csv` is
 //! written last, so its presence marks the run finished: a rerun skips it,
@@ -158,6 +159,9 @@ pub struct Settings {
     /// The selection rules every run is scored with (eq. 19 always; `vbo
     /// study --ignorance λ` adds the risk bound at λ).
     pub rules: Vec<SelectionRule>,
+    /// Trials every run evaluates at once ([`experiment::run_batched`],
+    /// `vbo study --workers W`); 1 is the one-at-a-time run.
+    pub workers: usize,
 }
 
 /// A rule's label in `metrics.csv` and `summary.csv`: `cb`, or `risk:λ`.
@@ -203,7 +207,12 @@ pub fn run(
         Some(s) => out.join(s.folder()),
         None => out.to_path_buf(),
     };
-    check_truth_settings(out, &settings.truth, &settings.rules)?;
+    if settings.workers == 0 {
+        return Err(StudyError::Empty(
+            "workers = 0 (every run needs at least one)".to_owned(),
+        ));
+    }
+    check_truth_settings(out, settings)?;
     let mut oracles: Vec<(&str, Oracle)> = Vec::new();
     for job in &jobs {
         if oracles.iter().all(|(name, _)| *name != job.scenario.name()) {
@@ -233,7 +242,7 @@ pub fn run(
                     run: job.label(),
                     reason: "no truth was built for its scenario".to_owned(),
                 })?;
-            let result = run_job(job, oracle, &settings.rules, &run_dir(out, job))?;
+            let result = run_job(job, oracle, settings, &run_dir(out, job))?;
             progress(&Progress::Run {
                 label: job.label(),
                 skipped: result.1,
@@ -313,14 +322,12 @@ pub fn merge(out: &Path) -> Result<Outcome, StudyError> {
 }
 
 /// Finished runs keep the scores of the truth and the rules they were
-/// scored with, so a study folder holds one truth setting and one list of
-/// rules: the first call records them in `DIR/truth-settings.txt`, later
-/// calls (and shards) must match.
-fn check_truth_settings(
-    out: &Path,
-    truth: &TruthSettings,
-    rules: &[SelectionRule],
-) -> Result<(), StudyError> {
+/// scored with, and the batch size they ran with, so a study folder holds
+/// one truth setting, one list of rules and one `workers`: the first call
+/// records them in `DIR/truth-settings.txt`, later calls (and shards) must
+/// match.
+fn check_truth_settings(out: &Path, settings: &Settings) -> Result<(), StudyError> {
+    let (truth, rules) = (&settings.truth, &settings.rules);
     let path = out.join("truth-settings.txt");
     let mut text = format!(
         "resolution = {}\ngrid_repeat = {}\nrepeat = {}\n",
@@ -330,6 +337,11 @@ fn check_truth_settings(
     if rules.iter().any(|r| *r != SelectionRule::Cb) {
         let labels: Vec<String> = rules.iter().map(rule_label).collect();
         text.push_str(&format!("rules = {}\n", labels.join(",")));
+    }
+    // So does a one-at-a-time study: its finished runs are skipped on a
+    // rerun, and must not be mixed with runs of another batch size.
+    if settings.workers != 1 {
+        text.push_str(&format!("workers = {}\n", settings.workers));
     }
     let io = |source| StudyError::Io {
         path: path.display().to_string(),
@@ -388,7 +400,7 @@ fn run_dir(out: &Path, job: &Job) -> PathBuf {
 fn run_job(
     job: &Job,
     oracle: &Oracle,
-    rules: &[SelectionRule],
+    settings: &Settings,
     dir: &Path,
 ) -> Result<(Tables, bool), StudyError> {
     let done = dir.join("run.csv");
@@ -420,7 +432,8 @@ fn run_job(
         force: false,
         stop: None,
     };
-    let summary = experiment::run(&scenario, &options, &mut |_| {}).map_err(failed)?;
+    let summary = experiment::run_batched(&scenario, &options, settings.workers, &mut |_| {})
+        .map_err(failed)?;
     let rows = journal::read(&summary.evaluations, &experiment::journal_layout(&scenario))
         .map_err(|e| scored(e.to_string()))?
         .rows;
@@ -428,7 +441,7 @@ fn run_job(
     // The run selected by eq. 19; every other rule selects on the same
     // final model with the same stream (`Optimizer::select_by`'s).
     let mut chosen: Vec<(String, RiskSelection)> = Vec::new();
-    for rule in rules {
+    for rule in &settings.rules {
         let picks = if *rule == SelectionRule::Cb {
             summary.selections.clone()
         } else {

@@ -50,7 +50,7 @@ pub enum TruthError {
     NoCells { path: String },
     #[error("no truth at {theta:?}")]
     NoTruthAt { theta: Vec<f64> },
-    #[error("this study folder was scored with other truth settings ({existing}), not ({wanted}); use another --out or the same --truth-* and --ignorance options")]
+    #[error("this study folder was scored with other truth settings ({existing}), not ({wanted}); use another --out or the same --truth-*, --ignorance and --workers options")]
     OtherSettings { existing: String, wanted: String },
 }
 
