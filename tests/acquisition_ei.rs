@@ -566,3 +566,21 @@ fn incumbent_ties_go_to_the_first_evaluated_policy() {
         assert_eq!(incumbent.index, 0, "{}", criterion.name());
     }
 }
+
+/// Every rule the constructors accept has its n nodes and weights (so
+/// `is_empty` is false); the counts outside 2..=MAX_NODES are refused.
+#[test]
+fn every_rule_holds_its_node_count() {
+    for n in [2, 3, DEFAULT_NODES, HermiteRule::MAX_NODES] {
+        let rule = HermiteRule::new(n).expect("valid count");
+        assert_eq!(
+            (rule.len(), rule.nodes().len(), rule.log_weights().len()),
+            (n, n, n)
+        );
+        assert!(!rule.is_empty());
+    }
+    assert!(!HermiteRule::point().is_empty());
+    for n in [0, 1, HermiteRule::MAX_NODES + 1] {
+        assert!(HermiteRule::new(n).is_err(), "{n} nodes accepted");
+    }
+}

@@ -285,3 +285,138 @@ fn the_believers_gradients_are_central_differences_of_its_predictions() {
     let near = believer.predict(&[0.3, 0.6]).latent_var;
     assert!(near < 0.9 * base.predict(&[0.3, 0.6]).latent_var);
 }
+
+/// A 2-D VHGP of a sloped, curved cost (so the mean's gradient is far from
+/// zero and varies), fitted to 14 seeded points of the unit square.
+fn sloped_2d_model() -> Model {
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let x: Vec<Vec<f64>> = (0..14)
+        .map(|_| vec![rand::Rng::gen::<f64>(&mut rng), rand::Rng::gen(&mut rng)])
+        .collect();
+    let y: Vec<f64> = x
+        .iter()
+        .map(|v| 4.0 * v[0] - 3.0 * v[1] * v[1] + (5.0 * v[0] * v[1]).sin())
+        .collect();
+    Model::fit(
+        SurrogateKind::Vhgp,
+        vec!["a".to_owned(), "b".to_owned()],
+        &[(0.0, 1.0), (0.0, 1.0)],
+        Vec::new(),
+        &x,
+        &y,
+        &FitSettings::default(),
+        &mut ChaCha8Rng::seed_from_u64(2),
+    )
+    .expect("fit")
+}
+
+/// The pending balls of `acquisition::exclusions` against the formula of
+/// `acquisition::penalty` computed here from predictions alone: M the
+/// lowest mean at a real trial, L the largest ‖∂a*/∂z‖ by central
+/// differences over the real trials and the pending policies, and
+/// r_j = (|a*(z_j) − M| + c*(z_j)) / L.
+#[test]
+fn pending_balls_match_the_lipschitz_formula() {
+    use vbo::acquisition::exclusions;
+    let model = sloped_2d_model();
+    let base = model.surrogate();
+    let pending = vec![vec![0.2, 0.7], vec![0.85, 0.4], vec![0.5, 0.05]];
+    let mean = |z: &[f64]| base.predict(z).latent_mean;
+    let best = base
+        .training_inputs()
+        .iter()
+        .map(|z| mean(z))
+        .fold(f64::INFINITY, f64::min);
+    let h = 1e-6;
+    let slope = |z: &[f64]| -> f64 {
+        (0..2)
+            .map(|d| {
+                let (mut up, mut down) = (z.to_vec(), z.to_vec());
+                up[d] += h;
+                down[d] -= h;
+                ((mean(&up) - mean(&down)) / (2.0 * h)).powi(2)
+            })
+            .sum::<f64>()
+            .sqrt()
+    };
+    let lipschitz = base
+        .training_inputs()
+        .iter()
+        .chain(&pending)
+        .map(|z| slope(z))
+        .fold(0.0, f64::max);
+    assert!(lipschitz > 0.5, "the mean is sloped: L = {lipschitz}");
+    let balls = exclusions(base, &pending);
+    assert_eq!(balls.len(), pending.len());
+    for (ball, z) in balls.iter().zip(&pending) {
+        let p = base.predict(z);
+        let expected = ((p.latent_mean - best).abs() + p.latent_var.sqrt()) / lipschitz;
+        assert_eq!(&ball.centre, z);
+        assert!(
+            (ball.radius - expected).abs() <= 1e-5 * expected,
+            "radius at {z:?}: {} vs {expected}",
+            ball.radius
+        );
+    }
+}
+
+/// EI with pending balls is EI times Π_j φ_j, φ_j(z) = d / (d^p + r^p)^{1/p}
+/// (d = ‖z − z_j‖, p = SHARPNESS), computed here from the balls, and its
+/// gradient is the central difference of that product.
+#[test]
+fn the_penalized_ei_is_ei_times_the_hand_computed_penalties() {
+    use vbo::acquisition::{exclusions, Acquisition, Criterion, Exclusion, DEFAULT_NODES};
+    let model = sloped_2d_model();
+    let base = model.surrogate();
+    let criterion = Criterion::VhgpEi {
+        xi: 0.1,
+        nodes: DEFAULT_NODES,
+    };
+    let balls: Vec<Exclusion> = exclusions(base, &[vec![0.3, 0.6], vec![0.7, 0.3]]);
+    let plain = Acquisition::new(base, &criterion).expect("acquisition");
+    let penalized = Acquisition::new(base, &criterion)
+        .expect("acquisition")
+        .excluding(balls.clone());
+    let phi = |z: &[f64]| -> f64 {
+        balls
+            .iter()
+            .map(|b| {
+                let d = b
+                    .centre
+                    .iter()
+                    .zip(z)
+                    .map(|(c, v)| (v - c).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
+                let p = vbo::acquisition::penalty::SHARPNESS;
+                d / (d.powf(p) + b.radius.powf(p)).powf(1.0 / p)
+            })
+            .product()
+    };
+    let h = 1e-6;
+    for z in [[0.32, 0.61], [0.5, 0.5], [0.69, 0.2], [0.1, 0.9]] {
+        let ei = plain.score(&z).expect("EI");
+        let (value, gradient) = penalized.score_with_gradient(&z).expect("penalized EI");
+        let expected = ei * phi(&z);
+        assert!(
+            expected > 0.0 && phi(&z) < 1.0,
+            "at {z:?} the penalty bites"
+        );
+        assert!(
+            (value - expected).abs() <= 1e-9 * expected,
+            "at {z:?}: {value} vs {expected}"
+        );
+        for d in 0..2 {
+            let (mut up, mut down) = (z, z);
+            up[d] += h;
+            down[d] -= h;
+            let product = |v: &[f64; 2]| plain.score(v).expect("EI") * phi(v);
+            let fd = (product(&up) - product(&down)) / (2.0 * h);
+            assert!(
+                (gradient[d] - fd).abs() <= 1e-4 * fd.abs().max(1e-3 * value),
+                "∂/∂z{d} at {z:?}: {} vs {fd}",
+                gradient[d]
+            );
+        }
+    }
+}
