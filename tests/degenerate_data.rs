@@ -228,3 +228,18 @@ fn bad_data_is_refused_with_a_clear_error() {
         "{err}"
     );
 }
+
+/// The jitter escalation: from `BASE_JITTER` up by tenfold steps to
+/// `MAX_JITTER` inclusive, 1e-8, 1e-7, …, 1e-2, and nothing beyond (a
+/// matrix that needs more is a rejected point, not a larger jitter).
+#[test]
+fn the_jitter_escalates_tenfold_from_the_base_to_the_largest() {
+    use vbo::surrogate::fit::{jitters, BASE_JITTER, MAX_JITTER};
+    let steps: Vec<f64> = jitters().collect();
+    let expected = [1e-8, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2];
+    assert_eq!(steps.len(), expected.len(), "{steps:?}");
+    for (got, want) in steps.iter().zip(expected) {
+        assert!((got / want - 1.0).abs() < 1e-12, "{steps:?}");
+    }
+    assert_eq!((BASE_JITTER, MAX_JITTER), (1e-8, 1e-2));
+}

@@ -142,3 +142,18 @@ fn a_structured_fit_carries_no_flat_note() {
     assert_eq!(model.flat_alternative(), None);
     assert!(model.vhgp().expect("a VHGP").explained() > 0.9);
 }
+
+/// `FlatFit::name` is the scenario's spelling: each name reads back (as a
+/// scenario's `flat_fit` value) as its own variant.
+#[test]
+fn each_flat_fit_name_reads_back_as_its_variant() {
+    for (variant, spelling) in [
+        (FlatFit::Keep, "keep"),
+        (FlatFit::PreferStructure, "prefer_structure"),
+    ] {
+        assert_eq!(variant.name(), spelling);
+        let read: FlatFit =
+            serde_json::from_str(&format!("\"{}\"", variant.name())).expect("a known spelling");
+        assert_eq!(read, variant);
+    }
+}
