@@ -157,3 +157,29 @@ fn each_flat_fit_name_reads_back_as_its_variant() {
         assert_eq!(read, variant);
     }
 }
+
+/// The warning a flat fit prints names both fractions, the gap and what
+/// the fit did.
+#[test]
+fn the_flat_fit_warning_says_what_it_found_and_did() {
+    let mut alternative = fit::FlatAlternative {
+        flat_explained: 0.004,
+        structured_explained: 0.37,
+        gap: 0.42,
+        preferred: false,
+    };
+    let kept = alternative.to_string();
+    for part in [
+        "0.4%",
+        "37.0%",
+        "0.42 nats",
+        "kept the flat one",
+        "prefer_structure",
+    ] {
+        assert!(kept.contains(part), "{part:?} missing from {kept:?}");
+    }
+    alternative.preferred = true;
+    let taken = alternative.to_string();
+    assert!(taken.contains("took the structured one"), "{taken}");
+    assert!(!taken.contains("kept the flat one"), "{taken}");
+}
