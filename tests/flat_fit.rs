@@ -183,3 +183,14 @@ fn the_flat_fit_warning_says_what_it_found_and_did() {
     assert!(taken.contains("took the structured one"), "{taken}");
     assert!(!taken.contains("kept the flat one"), "{taken}");
 }
+
+/// `fit::explained` is var(mean) / var(y), by hand on uncentred values
+/// (model-space costs are centred, which hides a wrong mean), and 0 for
+/// constant costs.
+#[test]
+fn explained_is_the_ratio_of_the_two_variances() {
+    // var([2, 3, 4]) = 2/3, var([1, 3, 5]) = 8/3.
+    assert!((fit::explained(&[2.0, 3.0, 4.0], &[1.0, 3.0, 5.0]) - 0.25).abs() < 1e-12);
+    assert!((fit::explained(&[11.0, 13.0], &[10.0, 14.0]) - 0.25).abs() < 1e-12);
+    assert_eq!(fit::explained(&[1.0, 2.0], &[3.0, 3.0]), 0.0);
+}
