@@ -174,3 +174,65 @@ fn predictive_moments_match_finite_differences_in_the_input() {
         );
     }
 }
+
+/// The VHGP fit returns its best start polished to `ftol_abs` (1e-5), not
+/// the loosely screened optimum (1e-2): SLSQP run on from the fitted
+/// parameters at a 1e-10 tolerance gains under 1e-3 nats of F̂ (eq. 18),
+/// on three seeded data sets. (A polished best that is dropped would leave
+/// up to the screening tolerance per iteration on the table.)
+#[test]
+fn the_fit_returns_its_polished_optimum() {
+    use vbo::optim::{Slsqp, Tolerances};
+    use vbo::surrogate::fit::FitSettings;
+    use vbo::surrogate::kernel::limits;
+    for (seed, n, d) in [(3, 20, 1), (5, 25, 2), (8, 18, 3)] {
+        let (x, y) = data(&mut ChaCha8Rng::seed_from_u64(seed), n, d);
+        let settings = FitSettings::default();
+        let fitted =
+            Vhgp::fit(&x, &y, &settings, &mut ChaCha8Rng::seed_from_u64(seed)).expect("fit");
+        let layout = Layout { n, d };
+        let p = layout.pack(fitted.lambda(), fitted.kf(), fitted.kg(), fitted.mu0());
+        let mut boxes = vec![vhgp::LOG_LAMBDA; n];
+        boxes.push(limits::KF_LOG_VARIANCE);
+        boxes.extend(std::iter::repeat_n(limits::LOG_LENGTHSCALE, d));
+        boxes.push(limits::KG_LOG_VARIANCE);
+        boxes.extend(std::iter::repeat_n(limits::LOG_LENGTHSCALE, d));
+        boxes.push(limits::LOG_NOISE);
+        let (lower, upper): (Vec<f64>, Vec<f64>) = boxes.into_iter().unzip();
+        let p: Vec<f64> = p
+            .iter()
+            .zip(lower.iter().zip(&upper))
+            .map(|(v, (lo, hi))| v.clamp(*lo, *hi))
+            .collect();
+        let negated = |q: &[f64], g: &mut [f64]| match vhgp::bound_escalating(&x, &y, q) {
+            Some(e) => {
+                g.copy_from_slice(&e.gradient);
+                let value = e.value + vhgp::log_prior(layout, q, &settings.priors, g);
+                g.iter_mut().for_each(|v| *v = -*v);
+                -value
+            }
+            None => {
+                g.fill(0.0);
+                1e12
+            }
+        };
+        let tight = Tolerances {
+            ftol_rel: 0.0,
+            ftol_abs: 1e-10,
+            xtol_rel: 0.0,
+            xtol_abs: 0.0,
+            max_evals: 5000,
+            constraint_tol: 1e-8,
+        };
+        let further = Slsqp::new(lower, upper)
+            .expect("problem")
+            .with_tolerances(tight)
+            .minimize(negated, &p)
+            .expect("SLSQP");
+        let gain = -further.value - fitted.bound_with_priors();
+        assert!(
+            gain < 1e-3,
+            "seed {seed}, N = {n}, D = {d}: {gain:.2e} nats left after the fit"
+        );
+    }
+}
