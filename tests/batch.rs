@@ -216,25 +216,9 @@ fn the_believer_of_a_vhgp_shrinks_the_latent_variance_by_one_trial() {
 /// only, passed the 1-D value tests above.)
 #[test]
 fn the_believers_gradients_are_central_differences_of_its_predictions() {
-    let mut rng = ChaCha8Rng::seed_from_u64(7);
-    let x: Vec<Vec<f64>> = (0..14)
-        .map(|_| vec![rand::Rng::gen::<f64>(&mut rng), rand::Rng::gen(&mut rng)])
-        .collect();
-    let y: Vec<f64> = x
-        .iter()
-        .map(|v| 3.0 * (4.0 * v[0]).sin() + 2.0 * v[1] * v[1] + 0.1 * (17.0 * v[0]).cos())
-        .collect();
-    let model = Model::fit(
-        SurrogateKind::Vhgp,
-        vec!["a".to_owned(), "b".to_owned()],
-        &[(0.0, 1.0), (0.0, 1.0)],
-        Vec::new(),
-        &x,
-        &y,
-        &FitSettings::default(),
-        &mut ChaCha8Rng::seed_from_u64(1),
-    )
-    .expect("fit");
+    let model = vhgp_2d(7, |v| {
+        3.0 * (4.0 * v[0]).sin() + 2.0 * v[1] * v[1] + 0.1 * (17.0 * v[0]).cos()
+    });
     let base = model.surrogate();
     let believer = model
         .believer(&[vec![0.3, 0.6], vec![0.7, 0.2]])
@@ -286,17 +270,13 @@ fn the_believers_gradients_are_central_differences_of_its_predictions() {
     assert!(near < 0.9 * base.predict(&[0.3, 0.6]).latent_var);
 }
 
-/// A 2-D VHGP of a sloped, curved cost (so the mean's gradient is far from
-/// zero and varies), fitted to 14 seeded points of the unit square.
-fn sloped_2d_model() -> Model {
-    let mut rng = ChaCha8Rng::seed_from_u64(11);
+/// A 2-D VHGP of `cost` at 14 seeded points of the unit square.
+fn vhgp_2d(seed: u64, cost: impl Fn(&[f64]) -> f64) -> Model {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let x: Vec<Vec<f64>> = (0..14)
         .map(|_| vec![rand::Rng::gen::<f64>(&mut rng), rand::Rng::gen(&mut rng)])
         .collect();
-    let y: Vec<f64> = x
-        .iter()
-        .map(|v| 4.0 * v[0] - 3.0 * v[1] * v[1] + (5.0 * v[0] * v[1]).sin())
-        .collect();
+    let y: Vec<f64> = x.iter().map(|v| cost(v)).collect();
     Model::fit(
         SurrogateKind::Vhgp,
         vec!["a".to_owned(), "b".to_owned()],
@@ -305,9 +285,17 @@ fn sloped_2d_model() -> Model {
         &x,
         &y,
         &FitSettings::default(),
-        &mut ChaCha8Rng::seed_from_u64(2),
+        &mut ChaCha8Rng::seed_from_u64(seed + 1),
     )
     .expect("fit")
+}
+
+/// A sloped, curved cost (so the mean's gradient is far from zero and
+/// varies).
+fn sloped_2d_model() -> Model {
+    vhgp_2d(11, |v| {
+        4.0 * v[0] - 3.0 * v[1] * v[1] + (5.0 * v[0] * v[1]).sin()
+    })
 }
 
 /// The pending balls of `acquisition::exclusions` against the formula of
