@@ -235,7 +235,9 @@ fn bad_data_is_refused_with_a_clear_error() {
 #[test]
 fn the_jitter_escalates_tenfold_from_the_base_to_the_largest() {
     use vbo::surrogate::fit::{jitters, BASE_JITTER, MAX_JITTER};
-    let steps: Vec<f64> = jitters().collect();
+    // At most 100, so that a sequence that never ends fails here instead of
+    // hanging.
+    let steps: Vec<f64> = jitters().take(100).collect();
     let expected = [1e-8, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2];
     assert_eq!(steps.len(), expected.len(), "{steps:?}");
     for (got, want) in steps.iter().zip(expected) {
