@@ -214,7 +214,7 @@ $(R)/study-hartmann-w4/summary.md: scenarios/hartmann3-vbo.toml $(VBO)
 STUDIES := $(R)/study-main/summary.md $(R)/study-synthetic/summary.md $(R)/study-risk-pendulum/summary.md \
     $(R)/study-hartmann-w4/summary.md
 DOCS_INPUTS := $(R)/study-risk-tune/summary.md $(R)/study-risk-heldout/summary.md $(R)/fig3-risk/done \
-    $(STUDIES) $(R)/fig2/grid.csv $(R)/fig4/fig4.png
+    $(STUDIES) $(R)/fig2/grid.csv $(R)/fig4/fig4.png $(R)/fig6/grid.csv
 
 define docs_tables
 	$(DOCS) $(1) STUDY.md risk-tune rules $(R)/study-risk-tune/summary.md
@@ -231,6 +231,7 @@ define docs_tables
 	$(DOCS) $(1) REPRODUCTION.md fig2 grid $(VBO) scenarios/fig2-pendulum-grid.toml $(R)/fig2/grid.csv
 	$(DOCS) $(1) REPRODUCTION.md fig4-selections fig4 $(R)/fig4/fig4-episodes.csv
 	$(DOCS) $(1) REPRODUCTION.md fig3 pendulum $(VBO) $(R)/fig3-risk $(RISK_SEEDS)
+	$(DOCS) $(1) REPRODUCTION.md landscape landscape $(R)/fig6/grid.csv
 endef
 
 docs-numbers: $(DOCS_INPUTS)

@@ -20,6 +20,7 @@ commands:
     workers ONE MANY SCENARIO    batched runs against one-at-a-time ones:
                                  the vbo rows of two studies' metrics.csv
                                  (`vbo study --workers W`), paired by seed
+    landscape GRID.csv           the uBot grid's facts (REPRODUCTION.md)
 
 The fast tables are tests/docs_numbers.rs's (run by `cargo test`).
 Python 3 standard library only.
@@ -430,6 +431,49 @@ def workers(one, many, scenario):
     return "\n".join(out) + "\n"
 
 
+def landscape(path):
+    """REPRODUCTION.md's facts of the uBot's `vbo grid` (GRID.csv): the
+    cells below h = 5, the reliable recoveries, the gamblers, the falls and
+    the best by mean + 2 std, over the whole box and (in brackets) over
+    the cells that keep the scenario's θ_left ≤ θ_right."""
+    with open(path, encoding="utf-8") as f:
+        rows = [
+            {
+                "theta": tuple(float(r[k]) for k in ("theta_left", "theta_right", "theta_lateral")),
+                "mean": float(r["mean"]),
+                "std": float(r["std"]),
+                "fall": float(r["fall_rate"]),
+                "n": int(r["n"]),
+            }
+            for r in csv.DictReader(f)
+        ]
+    feasible = [r for r in rows if r["theta"][0] <= r["theta"][1]]
+    name = lambda r: "[" + ", ".join(f"{t:g}" for t in r["theta"]) + "]"
+    cell = lambda r: f"{name(r)} {r['mean']:.2f} ± {r['std']:.2f} (falls {100 * r['fall']:.0f}%)"
+    both = lambda test: f"{sum(map(test, rows))} ({sum(map(test, feasible))})"
+    listed = lambda cells: "; ".join(map(cell, cells)) if cells else "none"
+    below = sorted((r for r in rows if r["mean"] < 5), key=lambda r: r["mean"])
+    reliable = sorted((r for r in rows if r["fall"] <= 0.1), key=lambda r: r["mean"])
+    sweep = [r for r in rows if r["theta"][0] == r["theta"][1] == 1]
+    risk = lambda r: r["mean"] + 2 * r["std"]
+    best = lambda cells: ", ".join(f"{cell(r)}: {risk(r):.2f}" for r in sorted(cells, key=risk)[:3])
+    trials = rows[0]["n"]
+    out = [
+        f"Of the {len(rows)} cells, {trials} trials each (in brackets: the {len(feasible)} that keep θ_left ≤ θ_right):",
+        "",
+        f"- {both(lambda r: r['mean'] < 5)} have a mean below h = 5, what a fall with no arm energy costs: {listed(below)}.",
+        f"  The lowest mean is {min(r['mean'] for r in rows):.2f}; {both(lambda r: r['mean'] < 6)} are below 6, {both(lambda r: r['mean'] >= 6)} at or above.",
+        f"- {both(lambda r: r['fall'] <= 0.1)} recover reliably (fall rate ≤ 10%): {listed(reliable)}.",
+        f"  {both(lambda r: r['fall'] == 0)} recover in all {trials} trials.",
+        f"- {both(lambda r: r['std'] >= 1.5)} gamble (std ≥ 1.5).",
+        f"- {both(lambda r: r['fall'] >= 0.9)} fall at least 90% of the time and {both(lambda r: r['fall'] == 1)} every time;",
+        f"  the {len(sweep)} cells of θ_left = θ_right = 1 (the strongest sweep on both sides) fall {sum(round(r['fall'] * r['n']) for r in sweep)} of {sum(r['n'] for r in sweep)} trials, at mean {min(r['mean'] for r in sweep):.2f}-{max(r['mean'] for r in sweep):.2f}.",
+        f"  The mean fall rate is {100 * statistics.mean(r['fall'] for r in rows):.0f}% ({100 * statistics.mean(r['fall'] for r in feasible):.0f}%).",
+        f"- The lowest mean + 2 std (κ = 2): {best(rows)}; inside the constraint: {best(feasible)}.",
+    ]
+    return "\n".join(out) + "\n"
+
+
 def block(text, name):
     start = text.index(f"{OPEN}{name} -->\n") + len(f"{OPEN}{name} -->\n")
     end = text.index(CLOSE, start)
@@ -438,7 +482,7 @@ def block(text, name):
 
 def main(argv):
     mode, doc, name, command, *args = argv
-    commands = {"rules": rules, "study": study, "verdict": verdict, "fig1": fig1, "grid": grid, "fig4": fig4, "pendulum": pendulum, "workers": workers}
+    commands = {"rules": rules, "study": study, "verdict": verdict, "fig1": fig1, "grid": grid, "fig4": fig4, "pendulum": pendulum, "workers": workers, "landscape": landscape}
     table = commands[command](*args)
     text = open(doc, encoding="utf-8").read()
     start, end = block(text, name)
