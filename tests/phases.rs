@@ -1,5 +1,5 @@
 //! The selection phases of Algorithm 1 run through the ask/tell optimizer:
-//! `cb` and `eri` pick the maximizer of their criterion (checked against a
+//! `cb`, `eri` and `risk_ei` pick the maximizer of their criterion (checked against a
 //! dense grid of the criterion on the same fitted model, not against
 //! SLSQP); `randomized_cb` draws κ ~ N(0, 1) (mean, variance and a
 //! Kolmogorov-Smirnov distance over many seeds); `ei`'s ε coin lands random
@@ -64,7 +64,7 @@ fn score_at(model: &Model, criterion: &Criterion, theta: &[f64]) -> f64 {
 }
 
 #[test]
-fn cb_and_eri_phases_suggest_the_maximizer_of_their_criterion() {
+fn cb_eri_and_risk_ei_phases_suggest_the_maximizer_of_their_criterion() {
     let phases = [
         (Selection::Random, 8),
         (Selection::Cb { kappa: 1.5 }, 2),
@@ -80,6 +80,22 @@ fn cb_and_eri_phases_suggest_the_maximizer_of_their_criterion() {
             Selection::Eri {
                 kappa: -1.5,
                 xi0: 0.0,
+            },
+            1,
+        ),
+        (
+            Selection::RiskEi {
+                kappa: 1.5,
+                xi: 0.1,
+                epsilon: 0.0,
+            },
+            2,
+        ),
+        (
+            Selection::RiskEi {
+                kappa: -1.0,
+                xi: 0.0,
+                epsilon: 0.0,
             },
             1,
         ),
@@ -102,6 +118,7 @@ fn cb_and_eri_phases_suggest_the_maximizer_of_their_criterion() {
             }
             Selection::Cb { kappa } => Some((Criterion::Cb { kappa }, kappa)),
             Selection::Eri { kappa, xi0 } => Some((Criterion::eri(kappa, xi0), kappa)),
+            Selection::RiskEi { kappa, xi, .. } => Some((Criterion::RiskEi { kappa, xi }, kappa)),
             _ => unreachable!("not in this schedule"),
         };
         if let Some((criterion, kappa)) = criterion {
@@ -128,7 +145,7 @@ fn cb_and_eri_phases_suggest_the_maximizer_of_their_criterion() {
             .observe(&suggestion.theta, cost(x, noise.sample(StandardNormal)))
             .expect("observes");
     }
-    assert_eq!(checked, 6);
+    assert_eq!(checked, 9);
 }
 
 /// Φ, the standard normal CDF.

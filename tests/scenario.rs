@@ -420,3 +420,87 @@ fn a_refused_simulator_setting_is_the_scenario_errors_typed_source() {
         "{setting:?}"
     );
 }
+
+#[test]
+fn a_risk_ei_phase_takes_kappa_xi_and_epsilon() {
+    let s = Scenario::parse(
+        &GOOD.replace("kind = \"ei\"", "kind = \"risk_ei\"\nkappa = -1.5"),
+        "t",
+    )
+    .expect("valid");
+    assert_eq!(
+        s.settings().phases()[1].selection,
+        Selection::RiskEi {
+            kappa: -1.5,
+            xi: 1.0,
+            epsilon: 0.2,
+        }
+    );
+    // κ is required, `xi0` belongs to `eri`, and κ has eq. 19's range.
+    bad(
+        "kind = \"ei\"",
+        "kind = \"risk_ei\"",
+        "phases[1].kappa",
+        None,
+    );
+    bad(
+        "kind = \"ei\"",
+        "kind = \"risk_ei\"\nkappa = 1.0\nxi0 = 0.1",
+        "phases[1].xi0",
+        None,
+    );
+    bad(
+        "kind = \"ei\"",
+        "kind = \"risk_ei\"\nkappa = 1000.0",
+        "phases[1].kappa",
+        None,
+    );
+}
+
+#[test]
+fn the_vbo_plus_preset_is_its_three_options_over_the_scenario() {
+    let plain = Scenario::parse(GOOD, "t").expect("valid");
+    let plus = Scenario::parse(&format!("preset = \"vbo-plus\"\n{GOOD}"), "t").expect("valid");
+    let (p, q) = (plain.settings(), plus.settings());
+    assert_eq!(
+        q.surrogate().flat_fit,
+        vbo::surrogate::fit::FlatFit::PreferStructure
+    );
+    assert_eq!(q.phases()[0].selection, Selection::Random);
+    assert_eq!(q.phases()[0].design, vbo::design::Design::Uniform);
+    assert_eq!(
+        q.phases()[1].selection,
+        Selection::RiskEi {
+            kappa: vbo::optimizer::PLUS_KAPPA,
+            xi: 1.0,
+            epsilon: 0.2,
+        }
+    );
+    assert_eq!(vbo::optimizer::PLUS_KAPPA, 1.5);
+    // Everything else as written.
+    assert_eq!(q.space(), p.space());
+    assert_eq!(
+        q.phases().iter().map(|p| p.count).collect::<Vec<_>>(),
+        [5, 3]
+    );
+    assert_eq!(q.acquisition(), p.acquisition());
+    assert_eq!(q.failures(), p.failures());
+    assert_eq!(q.surrogate().kind, p.surrogate().kind);
+    assert_eq!(q.surrogate().restarts, p.surrogate().restarts);
+    assert_eq!(
+        plus.settings(),
+        &p.with_preset(vbo::optimizer::Preset::VboPlus)
+    );
+    assert_eq!(
+        Scenario::parse(&format!("preset = \"none\"\n{GOOD}"), "t")
+            .expect("valid")
+            .settings(),
+        p
+    );
+    bad(
+        "name = \"t\"",
+        "preset = \"vbo+\"\nname = \"t\"",
+        "vbo+",
+        Some(1),
+    );
+}

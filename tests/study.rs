@@ -144,7 +144,7 @@ fn shards_merged_equal_one_unsharded_study() {
         outcome.ran,
         started.elapsed().as_secs_f64()
     );
-    assert_eq!(outcome.ran, 27);
+    assert_eq!(outcome.ran, 36);
 
     let sharded = root.path().join("sharded");
     let mut per_shard = Vec::new();
@@ -155,7 +155,7 @@ fn shards_merged_equal_one_unsharded_study() {
         per_shard.push(o.ran);
     }
     eprintln!("runs per shard: {per_shard:?}");
-    assert_eq!(per_shard, vec![9, 9, 9]);
+    assert_eq!(per_shard, vec![12, 12, 12]);
     study::merge(&sharded).expect("merge");
     for table in ["summary.csv", "metrics.csv", "convergence.csv"] {
         let (a, b) = (read(&whole, table), read(&sharded, table));
@@ -170,7 +170,31 @@ fn shards_merged_equal_one_unsharded_study() {
     // on the analytic scenarios no selection beats the true best, and the
     // simple regret never increases with the trials.
     let metrics: Vec<SelectionRecord> = read_csv(&whole.join("metrics.csv")).expect("metrics");
-    assert_eq!(metrics.len(), 27 * KAPPAS.len());
+    assert_eq!(metrics.len(), 36 * KAPPAS.len());
+    // vbo-plus ran its own phases (the risk EI where the scenario has EI,
+    // or an ε-random draw) and is paired against the other three.
+    for scenario in ["fig1-small", "branin-small"] {
+        let journal = std::fs::read_to_string(
+            whole.join(format!("runs/{scenario}/vbo-plus/seed1/evaluations.csv")),
+        )
+        .expect("the vbo-plus journal");
+        let phases: Vec<&str> = journal
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').nth(1).expect("a phase column"))
+            .collect();
+        assert!(phases.iter().take(6).all(|p| *p == "random"), "{phases:?}");
+        assert!(phases.iter().skip(6).any(|p| *p == "risk_ei"), "{phases:?}");
+        assert!(!phases.contains(&"ei"), "{phases:?}");
+    }
+    let markdown = String::from_utf8(read(&whole, "summary.md")).expect("UTF-8");
+    assert_eq!(
+        markdown
+            .matches("Paired by seed: vbo-plus's regret minus the other method's")
+            .count(),
+        3
+    );
+    assert!(markdown.contains("| vbo-plus | 3 |"));
     // Every row re-scored here: the truth at its θ (the analytic formula,
     // or the mean and std of 8 episodes on the truth streams), its risk at
     // the row's own κ, and the best risk for that κ from a plain scan (a κ

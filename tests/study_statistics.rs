@@ -32,9 +32,9 @@ fn same_bootstrap(v: &[f64]) -> (f64, f64) {
     (means[50], means[1949])
 }
 
-/// Tables for two scenarios and the three methods over seeds 1..=7, with
-/// `bo` missing seed 3 and `random` run on seeds 1..=4 only (so pairing by
-/// seed matters), and three convergence trials per run and κ.
+/// Tables for two scenarios and the four methods over seeds 1..=7, with
+/// `vbo-plus` missing seeds 4 and 6, `bo` missing seed 3 and `random` run
+/// on seeds 1..=4 only (so pairing by seed matters), and three convergence trials per run and κ.
 fn tables() -> Tables {
     let mut rng = ChaCha8Rng::seed_from_u64(77);
     let mut t = Tables::default();
@@ -42,6 +42,7 @@ fn tables() -> Tables {
         for method in Method::ALL {
             let seeds: Vec<u64> = match method {
                 Method::Vbo => (1..=7).collect(),
+                Method::VboPlus => vec![1, 2, 3, 5, 7],
                 Method::Bo => vec![1, 2, 4, 5, 6, 7],
                 Method::Random => (1..=4).collect(),
             };
@@ -118,7 +119,7 @@ fn hand_mean(v: &[f64]) -> f64 {
 fn summarize_recomputed_by_hand() {
     let t = tables();
     let summary = summarize(&t);
-    assert_eq!(summary.len(), 2 * 3 * KAPPAS.len());
+    assert_eq!(summary.len(), 2 * 4 * KAPPAS.len());
     let mut seen = BTreeMap::new();
     for s in &summary {
         let rows: Vec<&SelectionRecord> = t
@@ -179,6 +180,7 @@ fn summarize_recomputed_by_hand() {
     for s in &summary {
         let expected = match s.method {
             Method::Vbo => 7,
+            Method::VboPlus => 5,
             Method::Bo => 6,
             Method::Random => 4,
         };
@@ -186,15 +188,16 @@ fn summarize_recomputed_by_hand() {
     }
 }
 
-/// `m [lo, hi], wins/n` cells of the report's paired table for `other`.
-fn paired_cells(report: &str, scenario: &str, other: &str) -> Vec<String> {
+/// `m [lo, hi], wins/n` cells of the report's `table`-th paired table
+/// (1: vbo's, 2: vbo-plus's) for `other`.
+fn paired_cells(report: &str, scenario: &str, table: usize, other: &str) -> Vec<String> {
     let section = report
         .split("## ")
         .find(|s| s.starts_with(scenario))
         .expect("the scenario's section");
     let table = section
         .split("Paired by seed")
-        .nth(1)
+        .nth(table)
         .expect("the paired table");
     let row = table
         .lines()
@@ -212,9 +215,18 @@ fn paired_cells(report: &str, scenario: &str, other: &str) -> Vec<String> {
 fn paired_differences_match_a_hand_pairing_by_seed() {
     let t = tables();
     let report = markdown(&summarize(&t), &t);
+    // (base, its table, the other method, the seeds both ran).
+    let pairs = [
+        (Method::Vbo, 1, Method::Bo, 6),
+        (Method::Vbo, 1, Method::Random, 4),
+        (Method::VboPlus, 2, Method::Vbo, 5),
+        (Method::VboPlus, 2, Method::Bo, 4),
+        (Method::VboPlus, 2, Method::Random, 3),
+    ];
     for scenario in ["alpha", "beta"] {
-        for (other, name) in [(Method::Bo, "bo"), (Method::Random, "random")] {
-            let cells = paired_cells(&report, scenario, name);
+        for (base, table, other, expected_n) in pairs {
+            let name = other.name();
+            let cells = paired_cells(&report, scenario, table, name);
             assert_eq!(cells.len(), KAPPAS.len(), "{scenario} {name}: {cells:?}");
             for (kappa, cell) in KAPPAS.iter().zip(&cells) {
                 let regret = |method: Method, seed: u64| {
@@ -229,9 +241,8 @@ fn paired_differences_match_a_hand_pairing_by_seed() {
                         .map(|m| m.regret)
                 };
                 let d: Vec<f64> = (1..=7)
-                    .filter_map(|seed| Some(regret(Method::Vbo, seed)? - regret(other, seed)?))
+                    .filter_map(|seed| Some(regret(base, seed)? - regret(other, seed)?))
                     .collect();
-                let expected_n = if other == Method::Bo { 6 } else { 4 };
                 assert_eq!(d.len(), expected_n);
                 let wins = d.iter().filter(|x| **x < 0.0).count();
                 let (lo, hi) = same_bootstrap(&d);
@@ -240,7 +251,12 @@ fn paired_differences_match_a_hand_pairing_by_seed() {
                     hand_mean(&d),
                     d.len()
                 );
-                assert_eq!(cell, &expected, "{scenario} {name} κ {kappa}");
+                assert_eq!(
+                    cell,
+                    &expected,
+                    "{scenario} {} − {name} κ {kappa}",
+                    base.name()
+                );
             }
         }
         // The first table's regret cells are the summary's.

@@ -382,3 +382,43 @@ fn log_add_exp(a: f64, b: f64) -> f64 {
         hi + (lo - hi).exp().ln_1p()
     }
 }
+
+/// `ln EI` of a Gaussian improvement and its two partial derivatives.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GaussianImprovement {
+    /// `ln EI` (`−∞` when `s = 0` and `m ≤ 0`).
+    pub ln: f64,
+    /// `∂ ln EI / ∂m`.
+    pub d_margin: f64,
+    /// `∂ ln EI / ∂s`.
+    pub d_std: f64,
+}
+
+/// `ln EI` of an improvement `N(m, s²)`: `EI = s ψ(m / s)` (eq. 5), with
+/// `∂ ln EI / ∂m = Φ(u) / (s ψ(u))` and `∂ ln EI / ∂s = φ(u) / (s ψ(u))`.
+/// At `s = 0` (or an `s` so small that `m / s` overflows) the improvement
+/// is certain: `EI = max(m, 0)`. The risk EI ([`super::Criterion::RiskEi`])
+/// integrates its target's latent spread alone, so it needs no quadrature.
+pub fn log_gaussian_improvement(margin: f64, std: f64) -> GaussianImprovement {
+    let u = margin / std;
+    if std > 0.0 && u.is_finite() {
+        let p = psi(u);
+        GaussianImprovement {
+            ln: std.ln() + p.ln,
+            d_margin: p.cdf_ratio / std,
+            d_std: p.pdf_ratio / std,
+        }
+    } else if margin > 0.0 {
+        GaussianImprovement {
+            ln: margin.ln(),
+            d_margin: margin.recip(),
+            d_std: 0.0,
+        }
+    } else {
+        GaussianImprovement {
+            ln: f64::NEG_INFINITY,
+            d_margin: 0.0,
+            d_std: 0.0,
+        }
+    }
+}

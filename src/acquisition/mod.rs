@@ -1,5 +1,6 @@
 //! Acquisition: how good a policy would be to try next (expected
-//! improvement, eq. 5 and 12-14; expected risk improvement) or to run (the
+//! improvement, eq. 5 and 12-14; expected risk improvement; the risk EI,
+//! aimed at the target the risk rule selects by) or to run (the
 //! confidence bound of eq. 19), scored on a [`Surrogate`] in model space.
 //!
 //! A [`Criterion`] is a closed set of settings; [`Acquisition`] binds one to
@@ -26,13 +27,19 @@ mod improvement;
 mod maximize;
 pub mod penalty;
 mod quadrature;
+mod spread;
 
-pub use improvement::{log_expected_improvement, psi, LogImprovement, Psi};
+pub use improvement::{
+    log_expected_improvement, log_gaussian_improvement, psi, GaussianImprovement, LogImprovement,
+    Psi,
+};
 pub use maximize::{
     maximize, maximize_excluding, select_by, select_cb, Choice, Selection, BEST_STARTS,
 };
 pub use penalty::{exclusions, Exclusion};
 pub use quadrature::HermiteRule;
+use spread::std_with_gradient;
+pub use spread::Spread;
 
 use crate::optim::OptimError;
 use crate::surrogate::{Prediction, PredictionGradient, Surrogate};
@@ -67,6 +74,14 @@ pub enum Criterion {
     /// `ξ = κ (s_best − s*) + ξ₀`, `μ_best` and `s_best` at the evaluated
     /// policy minimizing `μ + κ s`. At `κ = 0` it is [`Criterion::VhgpEi`].
     Eri { kappa: f64, xi0: f64, nodes: usize },
+    /// Risk EI: expected improvement of the risk target `J_κ = f + κ n*`
+    /// that [`SelectionRule::Risk`] selects on, over the latent spread
+    /// alone: `c* ψ(m / c*)` with `m = J_best − a* − κ n* + ξ σ_f` and
+    /// `J_best` the least `a + κ n` among the evaluated policies. Where
+    /// eq. 12 counts the cost's noise as a chance of improvement, this
+    /// counts it as the risk it is (κ > 0 shuns it, κ < 0 seeks it), and
+    /// only the model's ignorance of the mean is explored.
+    RiskEi { kappa: f64, xi: f64 },
 }
 
 impl Criterion {
@@ -98,6 +113,7 @@ impl Criterion {
             Self::Cb { .. } => "CB",
             Self::Risk { .. } => "risk bound",
             Self::Eri { .. } => "ERI",
+            Self::RiskEi { .. } => "risk EI",
         }
     }
 
@@ -131,6 +147,7 @@ impl Criterion {
                 check_ignorance(ignorance)
             }
             Self::Eri { kappa, xi0, .. } => kappa_range(kappa).and(finite("xi0", xi0)),
+            Self::RiskEi { kappa, xi } => kappa_range(kappa).and(finite("xi", xi)),
         }
     }
 }
@@ -237,7 +254,8 @@ pub struct Incumbent {
     pub index: usize,
     /// `μ_best`: its predicted mean `a`.
     pub mean: f64,
-    /// `s_best`: its predicted std `√V[Ĵ]`.
+    /// `s_best`: its predicted std `√V[Ĵ]` (for the risk EI, its noise
+    /// std `n`, the spread its target weighs).
     pub std: f64,
 }
 
@@ -253,6 +271,13 @@ enum Prepared {
         xi: f64,
         /// False for the GP EI, which integrates at `σ*² = 0`.
         noise_var: bool,
+    },
+    /// Risk EI: margin `m = J_best − a* − κ n* + ξ σ_f` over `c*`, with
+    /// `J_best = incumbent.mean + κ incumbent.std`.
+    RiskImprovement {
+        incumbent: Incumbent,
+        kappa: f64,
+        xi: f64,
     },
     /// CB: `−a* − κ s*`.
     Bound { kappa: f64 },
@@ -277,16 +302,20 @@ impl<'s> Acquisition<'s> {
         criterion: &Criterion,
     ) -> Result<Self, AcquisitionError> {
         criterion.check()?;
-        let improvement = |rule: HermiteRule, kappa: f64, xi: f64, noise_var: bool| {
+        let signal_std = || {
             let sigma_f = surrogate.cost_signal_std();
-            if !(sigma_f.is_finite() && sigma_f > 0.0) {
-                return Err(AcquisitionError::SignalStd(sigma_f));
+            if sigma_f.is_finite() && sigma_f > 0.0 {
+                Ok(sigma_f)
+            } else {
+                Err(AcquisitionError::SignalStd(sigma_f))
             }
-            Ok(Prepared::Improvement {
+        };
+        let improvement = |rule: HermiteRule, kappa: f64, xi: f64, noise_var: bool| {
+            Ok::<_, AcquisitionError>(Prepared::Improvement {
                 rule,
-                incumbent: incumbent(surrogate, kappa, criterion.name())?,
+                incumbent: incumbent(surrogate, kappa, Spread::total, criterion.name())?,
                 kappa,
-                xi: xi * sigma_f,
+                xi: xi * signal_std()?,
                 noise_var,
             })
         };
@@ -298,6 +327,11 @@ impl<'s> Acquisition<'s> {
             Criterion::Eri { kappa, xi0, nodes } => {
                 improvement(HermiteRule::new(nodes)?, kappa, xi0, true)?
             }
+            Criterion::RiskEi { kappa, xi } => Prepared::RiskImprovement {
+                incumbent: incumbent(surrogate, kappa, Spread::noise, criterion.name())?,
+                kappa,
+                xi: xi * signal_std()?,
+            },
             Criterion::Cb { kappa } => Prepared::Bound { kappa },
             Criterion::Risk { kappa, ignorance } => Prepared::Risk { kappa, ignorance },
         };
@@ -309,9 +343,9 @@ impl<'s> Acquisition<'s> {
         })
     }
 
-    /// The same acquisition with EI and ERI multiplied by the local
-    /// penalties of `exclusions` (see [`penalty`]); CB and the risk bound
-    /// are left as they are.
+    /// The same acquisition with EI, ERI and the risk EI multiplied by the
+    /// local penalties of `exclusions` (see [`penalty`]); CB and the risk
+    /// bound are left as they are.
     pub fn excluding(mut self, exclusions: Vec<Exclusion>) -> Self {
         self.exclusions = exclusions;
         self
@@ -327,10 +361,12 @@ impl<'s> Acquisition<'s> {
         self.surrogate
     }
 
-    /// `μ_best` (and `s_best`) for EI and ERI; `None` for CB.
+    /// `μ_best` (and `s_best`) for EI, ERI and the risk EI; `None` for CB
+    /// and the risk bound.
     pub fn incumbent(&self) -> Option<Incumbent> {
         match &self.prepared {
-            Prepared::Improvement { incumbent, .. } => Some(*incumbent),
+            Prepared::Improvement { incumbent, .. }
+            | Prepared::RiskImprovement { incumbent, .. } => Some(*incumbent),
             Prepared::Bound { .. } | Prepared::Risk { .. } => None,
         }
     }
@@ -349,7 +385,7 @@ impl<'s> Acquisition<'s> {
         let mut gradient = vec![0.0; z.len()];
         let objective = self.objective(z, &mut gradient)?;
         match self.prepared {
-            Prepared::Improvement { .. } => {
+            Prepared::Improvement { .. } | Prepared::RiskImprovement { .. } => {
                 let value = objective.exp();
                 gradient.iter_mut().for_each(|g| *g *= value);
                 Ok((value, gradient))
@@ -359,7 +395,7 @@ impl<'s> Acquisition<'s> {
     }
 
     /// What [`maximize`] maximizes, with its gradient written to
-    /// `gradient`: `ln EI` for EI and ERI (same maximizer, but it stays
+    /// `gradient`: `ln EI` for EI, ERI and the risk EI (same maximizer, but it stays
     /// finite and sloped where EI underflows), CB and the risk bound
     /// themselves.
     pub fn objective(&self, z: &[f64], gradient: &mut [f64]) -> Result<f64, AcquisitionError> {
@@ -420,94 +456,43 @@ impl<'s> Acquisition<'s> {
                         + ln.d_noise_log_mean * dp.noise_log_mean[d]
                         + d_noise_log_var * dp.noise_log_var[d];
                 }
-                if self.exclusions.is_empty() {
-                    return Ok(ln.ln);
-                }
-                Ok(ln.ln + penalty::log_penalty(&self.exclusions, z, gradient))
+                Ok(self.penalized(ln.ln, z, gradient))
             }
+            Prepared::RiskImprovement {
+                incumbent,
+                kappa,
+                xi,
+            } => {
+                let spread = Spread::with_gradient(&p, &dp);
+                let target_best = incumbent.mean + kappa * incumbent.std;
+                let margin = target_best - p.latent_mean - kappa * spread.noise_std + xi;
+                let ln = log_gaussian_improvement(margin, spread.latent_std);
+                for (d, g) in gradient.iter_mut().enumerate() {
+                    let d_margin = -dp.latent_mean[d] - kappa * spread.d_noise_std[d];
+                    *g = ln.d_margin * d_margin + ln.d_std * spread.d_latent_std[d];
+                }
+                Ok(self.penalized(ln.ln, z, gradient))
+            }
+        }
+    }
+
+    /// `ln EI` with the pending policies' log penalties added (and their
+    /// gradient added to `gradient`); `ln EI` itself outside a batch.
+    fn penalized(&self, ln_ei: f64, z: &[f64], gradient: &mut [f64]) -> f64 {
+        if self.exclusions.is_empty() {
+            ln_ei
+        } else {
+            ln_ei + penalty::log_penalty(&self.exclusions, z, gradient)
         }
     }
 }
 
-/// `s* = √V[Ĵ*]` with `V = c*² + exp(μ* + σ*²/2)` (negative variances from
-/// round-off count as zero) and its gradient.
-fn std_with_gradient(p: &Prediction, dp: &PredictionGradient) -> (f64, Vec<f64>) {
-    let noise = (p.noise_log_mean + 0.5 * p.noise_log_var.max(0.0)).exp();
-    let s = (p.latent_var.max(0.0) + noise).sqrt();
-    let use_c2 = if p.latent_var >= 0.0 { 1.0 } else { 0.0 };
-    let use_s2 = if p.noise_log_var >= 0.0 { 0.5 } else { 0.0 };
-    let gradient = (0..dp.latent_mean.len())
-        .map(|d| {
-            if s > 0.0 {
-                (use_c2 * dp.latent_var[d]
-                    + noise * (dp.noise_log_mean[d] + use_s2 * dp.noise_log_var[d]))
-                    / (2.0 * s)
-            } else {
-                0.0
-            }
-        })
-        .collect();
-    (s, gradient)
-}
-
-/// The two parts of the predictive spread, as stds, with their gradients
-/// in `z`: the noise std `n* = √exp(μ* + σ*²/2)` (risk) and the latent std
-/// `c* = √c*²` (ignorance), so that `s*² = n*² + c*²` (eq. 19's variance).
-#[derive(Debug, Clone, PartialEq)]
-pub struct Spread {
-    pub noise_std: f64,
-    pub latent_std: f64,
-    pub d_noise_std: Vec<f64>,
-    pub d_latent_std: Vec<f64>,
-}
-
-impl Spread {
-    /// The stds of `p` alone (negative variances from round-off count as
-    /// zero, as in [`Prediction::variance`]'s users).
-    pub fn of(p: &Prediction) -> (f64, f64) {
-        (
-            (0.5 * (p.noise_log_mean + 0.5 * p.noise_log_var.max(0.0))).exp(),
-            p.latent_var.max(0.0).sqrt(),
-        )
-    }
-
-    /// The stds and their gradients: `∂n* = n* (∂μ* + ½ ∂σ*²) / 2` and
-    /// `∂c* = ∂c*² / (2 c*)`; at `c*² ≤ 0` (a training point of a
-    /// noiseless GP, or round-off) the latent std's gradient is taken as 0,
-    /// its one-sided value being unbounded.
-    fn with_gradient(p: &Prediction, dp: &PredictionGradient) -> Self {
-        let (noise_std, latent_std) = Self::of(p);
-        let use_s2 = if p.noise_log_var >= 0.0 { 0.5 } else { 0.0 };
-        let d_noise_std = dp
-            .noise_log_mean
-            .iter()
-            .zip(&dp.noise_log_var)
-            .map(|(dm, dv)| 0.5 * noise_std * (dm + use_s2 * dv))
-            .collect();
-        let d_latent_std = dp
-            .latent_var
-            .iter()
-            .map(|dc| {
-                if latent_std > 0.0 {
-                    dc / (2.0 * latent_std)
-                } else {
-                    0.0
-                }
-            })
-            .collect();
-        Self {
-            noise_std,
-            latent_std,
-            d_noise_std,
-            d_latent_std,
-        }
-    }
-}
-
-/// The evaluated policy minimizing `a + κ s` (ties to the first).
+/// The evaluated policy minimizing `a + κ spread(p)` (ties to the first),
+/// `spread` being `s` for EI and ERI, `n` for the risk EI.
 fn incumbent(
     surrogate: &dyn Surrogate,
     kappa: f64,
+    spread: fn(&Prediction) -> f64,
     criterion: &'static str,
 ) -> Result<Incumbent, AcquisitionError> {
     let dim = surrogate.dim();
@@ -522,7 +507,7 @@ fn incumbent(
         }
         let p = surrogate.predict(z);
         check_prediction(&p, None, z, dim)?;
-        let std = p.variance().max(0.0).sqrt();
+        let std = spread(&p);
         let rank = p.latent_mean + kappa * std;
         if best.as_ref().is_none_or(|(r, _)| rank < *r) {
             best = Some((

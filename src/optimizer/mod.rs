@@ -19,8 +19,9 @@ use rand_distr::StandardNormal;
 mod settings;
 
 pub use settings::{
-    AcquisitionSettings, FailurePolicy, OptimizerSettings, OptimizerSettingsBuilder, Phase,
+    AcquisitionSettings, FailurePolicy, OptimizerSettings, OptimizerSettingsBuilder, Phase, Preset,
     PriorChoice, Selection, SettingsError, SurrogateKind, SurrogateSettings, MAX_COST, MAX_NODES,
+    PLUS_KAPPA,
 };
 
 use crate::acquisition::{self, AcquisitionError, Criterion, SelectionRule, Spread};
@@ -363,6 +364,17 @@ impl Optimizer {
             Selection::RandomizedCb => {
                 let kappa: f64 = rng.sample(StandardNormal);
                 (Criterion::Cb { kappa }, Some(kappa))
+            }
+            Selection::RiskEi { kappa, xi, epsilon } => {
+                if epsilon > 0.0 && rng.gen::<f64>() < epsilon {
+                    return Ok(Suggestion {
+                        theta: random_policy(&mut rng),
+                        phase,
+                        kappa: None,
+                        random: true,
+                    });
+                }
+                (Criterion::RiskEi { kappa, xi }, Some(kappa))
             }
             Selection::Eri { kappa, xi0 } => (
                 Criterion::Eri {

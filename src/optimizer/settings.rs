@@ -28,6 +28,11 @@ pub enum Selection {
     RandomizedCb,
     /// Expected risk improvement at κ with base exploration ξ₀.
     Eri { kappa: f64, xi0: f64 },
+    /// The risk EI at κ ([`crate::acquisition::Criterion::RiskEi`]): EI of
+    /// `f + κ n*`, the target the risk selection rule picks by, with
+    /// exploration ξ (times σ_f) and the ε-random draws of `Ei`. At ε = 0
+    /// no coin is drawn, so the fit sees the stream `Cb` and `Eri` give it.
+    RiskEi { kappa: f64, xi: f64, epsilon: f64 },
 }
 
 impl Selection {
@@ -39,6 +44,7 @@ impl Selection {
             Selection::Cb { .. } => "cb",
             Selection::RandomizedCb => "randomized_cb",
             Selection::Eri { .. } => "eri",
+            Selection::RiskEi { .. } => "risk_ei",
         }
     }
 }
@@ -52,6 +58,39 @@ pub struct Phase {
     /// scenario asks for a Latin hypercube); other phases ignore it.
     pub design: Design,
 }
+
+/// A named set of options applied over a scenario's own settings
+/// ([`OptimizerSettings::with_preset`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Preset {
+    /// The settings as written.
+    #[default]
+    None,
+    /// What the comparison study found to make VBO dependable beyond the
+    /// paper's method (STUDY.md, "vbo-plus"): the flat-fit guard
+    /// ([`FlatFit::PreferStructure`]) and every `ei` phase run as the risk
+    /// EI at [`PLUS_KAPPA`] with its ξ and ε ([`Selection::RiskEi`]).
+    /// Latin-hypercube random phases were tried and left out: on the
+    /// study's seeds 1-20 they raised the κ = 1.5 regret on Fig. 1 and
+    /// Hartmann-3.
+    VboPlus,
+}
+
+impl Preset {
+    /// The scenario's spelling.
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::None => "none",
+            Preset::VboPlus => "vbo-plus",
+        }
+    }
+}
+
+/// The κ that `vbo-plus`'s risk EI aims at: the risk-averse κ = 1.5 that
+/// the study's verdict reads, fixed before any `vbo-plus` run. The study
+/// reports the other κ too, so what aiming at one κ costs there shows.
+pub const PLUS_KAPPA: f64 = 1.5;
 
 /// Whether the model fit adds the log hyperpriors of eq. 18.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize)]
@@ -253,6 +292,34 @@ impl OptimizerSettings {
         settings
     }
 
+    /// The same settings with each phase replaced by `f(phase)`: a study
+    /// preset turning the paper's phases into its own. The new phases must
+    /// be valid settings themselves (they are not checked again).
+    pub fn with_phases_mapped(&self, f: impl Fn(&Phase) -> Phase) -> Self {
+        Self {
+            phases: self.phases.iter().map(f).collect(),
+            ..self.clone()
+        }
+    }
+
+    /// The same settings with another flat-fit policy.
+    pub fn with_flat_fit(&self, flat_fit: FlatFit) -> Self {
+        let mut settings = self.clone();
+        settings.surrogate.flat_fit = flat_fit;
+        settings
+    }
+
+    /// The same settings with `preset`'s options applied over them (the
+    /// phases' counts, the box and the failure policy stay).
+    pub fn with_preset(&self, preset: Preset) -> Self {
+        match preset {
+            Preset::None => self.clone(),
+            Preset::VboPlus => self
+                .with_flat_fit(FlatFit::PreferStructure)
+                .with_phases_mapped(plus_phase),
+        }
+    }
+
     /// The same budget with every trial drawn uniformly at random: the
     /// random-search baseline of the comparison study.
     pub fn random_only(&self) -> Self {
@@ -264,6 +331,21 @@ impl OptimizerSettings {
             }],
             ..self.clone()
         }
+    }
+}
+
+/// A phase as [`Preset::VboPlus`] runs it.
+fn plus_phase(phase: &Phase) -> Phase {
+    match phase.selection {
+        Selection::Ei { xi, epsilon } => Phase {
+            selection: Selection::RiskEi {
+                kappa: PLUS_KAPPA,
+                xi,
+                epsilon,
+            },
+            ..*phase
+        },
+        _ => *phase,
     }
 }
 
@@ -431,6 +513,31 @@ fn check_surrogate(s: &SurrogateSettings) -> Result<(), SettingsError> {
     Ok(())
 }
 
+/// An EI phase's ξ (finite, not negative) and ε (a probability).
+fn check_exploration(
+    key: &dyn Fn(&str) -> String,
+    xi: f64,
+    epsilon: f64,
+) -> Result<(), SettingsError> {
+    finite(&key("xi"), xi)?;
+    finite(&key("epsilon"), epsilon)?;
+    if xi < 0.0 {
+        return Err(SettingsError::OutOfRange {
+            key: key("xi"),
+            value: xi,
+            message: "must not be negative",
+        });
+    }
+    if !(0.0..=1.0).contains(&epsilon) {
+        return Err(SettingsError::OutOfRange {
+            key: key("epsilon"),
+            value: epsilon,
+            message: "must be a probability in [0, 1]",
+        });
+    }
+    Ok(())
+}
+
 fn check_phases(phases: &[Phase]) -> Result<(), SettingsError> {
     if phases.is_empty() {
         return Err(SettingsError::NoPhases);
@@ -439,23 +546,10 @@ fn check_phases(phases: &[Phase]) -> Result<(), SettingsError> {
         let key = |field: &str| format!("phases[{i}].{field}");
         match p.selection {
             Selection::Random | Selection::RandomizedCb => {}
-            Selection::Ei { xi, epsilon } => {
-                finite(&key("xi"), xi)?;
-                finite(&key("epsilon"), epsilon)?;
-                if xi < 0.0 {
-                    return Err(SettingsError::OutOfRange {
-                        key: key("xi"),
-                        value: xi,
-                        message: "must not be negative",
-                    });
-                }
-                if !(0.0..=1.0).contains(&epsilon) {
-                    return Err(SettingsError::OutOfRange {
-                        key: key("epsilon"),
-                        value: epsilon,
-                        message: "must be a probability in [0, 1]",
-                    });
-                }
+            Selection::Ei { xi, epsilon } => check_exploration(&key, xi, epsilon)?,
+            Selection::RiskEi { kappa, xi, epsilon } => {
+                check_kappa(&key("kappa"), kappa)?;
+                check_exploration(&key, xi, epsilon)?;
             }
             Selection::Cb { kappa } => check_kappa(&key("kappa"), kappa)?,
             Selection::Eri { kappa, xi0 } => {

@@ -5,6 +5,7 @@
 //!
 //! ```toml
 //! name = "fig1-synthetic-vbo"
+//! # preset = "vbo-plus"      # not the paper's: options over the settings below
 //!
 //! [objective]
 //! kind = "two_minima"
@@ -393,7 +394,10 @@ impl Validator<'_> {
         if let Some(f) = &raw.failures {
             builder = builder.failures(self.failures(f)?);
         }
-        let settings = builder.build().map_err(|e| self.settings_error(e))?;
+        let settings = builder
+            .build()
+            .map_err(|e| self.settings_error(e))?
+            .with_preset(raw.preset);
 
         let objective_span = raw.objective.span();
         let spec = raw.objective.into_inner();
@@ -476,6 +480,7 @@ impl Validator<'_> {
             PhaseKind::Ei => &["xi", "epsilon"],
             PhaseKind::Cb => &["kappa"],
             PhaseKind::Eri => &["kappa", "xi0"],
+            PhaseKind::RiskEi => &["kappa", "xi", "epsilon"],
         };
         let given = [
             ("xi", &p.xi),
@@ -527,6 +532,11 @@ impl Validator<'_> {
             PhaseKind::Eri => Selection::Eri {
                 kappa: required("kappa", &p.kappa)?,
                 xi0: optional(&p.xi0),
+            },
+            PhaseKind::RiskEi => Selection::RiskEi {
+                kappa: required("kappa", &p.kappa)?,
+                xi: or(&p.xi, DEFAULT_XI),
+                epsilon: or(&p.epsilon, DEFAULT_EPSILON),
             },
         };
         let count = self.count(&key("count"), &p.count)?;

@@ -9,7 +9,7 @@ use toml::Spanned;
 
 use crate::design::Design;
 use crate::objective::ObjectiveSpec;
-use crate::optimizer::{PriorChoice, SurrogateKind};
+use crate::optimizer::{Preset, PriorChoice, SurrogateKind};
 use crate::surrogate::fit::FlatFit;
 
 #[derive(Deserialize)]
@@ -27,6 +27,8 @@ pub(super) struct RawScenario {
     #[serde(default)]
     pub(super) report: RawReport,
     pub(super) failures: Option<RawFailures>,
+    #[serde(default)]
+    pub(super) preset: Preset,
 }
 
 #[derive(Deserialize, Clone, Copy, PartialEq, Eq)]
@@ -92,6 +94,7 @@ pub(super) enum PhaseKind {
     Cb,
     RandomizedCb,
     Eri,
+    RiskEi,
 }
 
 /// A phase as written: a flat table, since serde's tagged enums cannot carry

@@ -13,6 +13,8 @@
 //!
 //! The methods, on the same scenario and the same trial budget N:
 //! - `vbo`: the scenario's phases with the VHGP;
+//! - `vbo-plus`: VBO with what goes beyond the paper (issue #17), see
+//!   [`Method::VboPlus`];
 //! - `bo`: the same phases with the homoscedastic GP (standard BO, GP-EI);
 //! - `random`: N uniformly random policies, then a VHGP fitted to them at
 //!   the end and the same CB selection (eq. 19) as VBO. So `random` differs
@@ -48,7 +50,7 @@ use serde::{Deserialize, Serialize};
 use crate::acquisition::SelectionRule;
 use crate::experiment::journal;
 use crate::experiment::{self, ExperimentError, RunOptions};
-use crate::optimizer::{self, RiskSelection, SurrogateKind};
+use crate::optimizer::{self, Preset, RiskSelection, SurrogateKind};
 use crate::scenario::{Report, Scenario};
 use crate::surrogate::model::Model;
 use report::{ConvergenceRecord, RunRecord, SelectionRecord, Tables};
@@ -61,7 +63,7 @@ pub const KAPPAS: [f64; 5] = [0.0, 1.5, 2.0, -1.5, -2.0];
 /// Why a study could not run or merge.
 #[derive(Debug, thiserror::Error)]
 pub enum StudyError {
-    #[error("unknown method {0:?} (known: vbo, bo, random)")]
+    #[error("unknown method {0:?} (known: vbo, vbo-plus, bo, random)")]
     UnknownMethod(String),
     #[error("--seeds {text:?}: {reason}")]
     Seeds { text: String, reason: String },
@@ -101,17 +103,21 @@ pub enum StudyError {
 #[serde(rename_all = "lowercase")]
 pub enum Method {
     Vbo,
+    /// VBO with the options beyond the paper ([`Preset::VboPlus`]).
+    #[serde(rename = "vbo-plus")]
+    VboPlus,
     Bo,
     Random,
 }
 
 impl Method {
     /// Every method, in the canonical order.
-    pub const ALL: [Method; 3] = [Method::Vbo, Method::Bo, Method::Random];
+    pub const ALL: [Method; 4] = [Method::Vbo, Method::VboPlus, Method::Bo, Method::Random];
 
     pub fn name(&self) -> &'static str {
         match self {
             Method::Vbo => "vbo",
+            Method::VboPlus => "vbo-plus",
             Method::Bo => "bo",
             Method::Random => "random",
         }
@@ -130,6 +136,9 @@ impl Method {
         let settings = scenario.settings();
         let settings = match self {
             Method::Vbo => settings.with_surrogate_kind(SurrogateKind::Vhgp),
+            Method::VboPlus => settings
+                .with_surrogate_kind(SurrogateKind::Vhgp)
+                .with_preset(Preset::VboPlus),
             Method::Bo => settings.with_surrogate_kind(SurrogateKind::Gp),
             Method::Random => settings
                 .with_surrogate_kind(SurrogateKind::Vhgp)

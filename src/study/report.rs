@@ -358,39 +358,14 @@ pub fn markdown(summary: &[SummaryRecord], tables: &Tables) -> String {
             );
             out.push_str(&format!(" {wall:.2} |\n"));
         }
-        out.push_str("\nPaired by seed: VBO's regret minus the other method's (negative: VBO better), mean [95% bootstrap interval] and how many seeds VBO was better on.\n\n| versus |");
-        for k in KAPPAS {
-            out.push_str(&format!(" κ = {k} |"));
-        }
-        out.push_str("\n|---|");
-        out.push_str(&"---|".repeat(KAPPAS.len()));
-        out.push('\n');
-        for other in [Method::Bo, Method::Random] {
-            if !summary
-                .iter()
-                .any(|s| s.scenario == scenario && s.method == other)
-            {
-                continue;
-            }
-            out.push_str(&format!("| {} |", other.name()));
-            for k in KAPPAS {
-                let d = paired(
-                    &tables.metrics,
-                    scenario,
-                    (Method::Vbo, "cb"),
-                    (other, "cb"),
-                    k,
-                );
-                if d.is_empty() {
-                    out.push_str(" – |");
-                    continue;
-                }
-                let (m, lo, hi) = bootstrap_mean(&d);
-                let wins = d.iter().filter(|x| **x < 0.0).count();
-                out.push_str(&format!(" {m:.4} [{lo:.4}, {hi:.4}], {wins}/{} |", d.len()));
-            }
-            out.push('\n');
-        }
+        paired_markdown(&mut out, summary, &tables.metrics, scenario, Method::Vbo);
+        paired_markdown(
+            &mut out,
+            summary,
+            &tables.metrics,
+            scenario,
+            Method::VboPlus,
+        );
         rules_markdown(&mut out, summary, &tables.metrics, scenario);
         out.push_str("\n| method | rule | κ | mean abs error of predicted mean | mean abs error of predicted std | final simple regret |\n|---|---|---|---|---|---|\n");
         for r in summary.iter().filter(|s| s.scenario == scenario) {
@@ -407,6 +382,53 @@ pub fn markdown(summary: &[SummaryRecord], tables: &Tables) -> String {
         out.push('\n');
     }
     out
+}
+
+/// The paired table of `base` against the other methods that ran on
+/// `scenario` (`vbo` against `bo` and `random`; `vbo-plus` against `vbo`,
+/// `bo` and `random`): `base`'s regret minus the other's per seed, its mean
+/// with a 95% bootstrap interval and the seeds `base` was better on.
+/// Nothing when `base` did not run.
+fn paired_markdown(
+    out: &mut String,
+    summary: &[SummaryRecord],
+    metrics: &[SelectionRecord],
+    scenario: &str,
+    base: Method,
+) {
+    let ran = |method: Method| {
+        summary
+            .iter()
+            .any(|s| s.scenario == scenario && s.method == method)
+    };
+    if !ran(base) {
+        return;
+    }
+    let (label, others): (&str, &[Method]) = match base {
+        Method::Vbo => ("VBO", &[Method::Bo, Method::Random]),
+        _ => (base.name(), &[Method::Vbo, Method::Bo, Method::Random]),
+    };
+    out.push_str(&format!("\nPaired by seed: {label}'s regret minus the other method's (negative: {label} better), mean [95% bootstrap interval] and how many seeds {label} was better on.\n\n| versus |"));
+    for k in KAPPAS {
+        out.push_str(&format!(" κ = {k} |"));
+    }
+    out.push_str("\n|---|");
+    out.push_str(&"---|".repeat(KAPPAS.len()));
+    out.push('\n');
+    for &other in others.iter().filter(|&&m| ran(m)) {
+        out.push_str(&format!("| {} |", other.name()));
+        for k in KAPPAS {
+            let d = paired(metrics, scenario, (base, "cb"), (other, "cb"), k);
+            if d.is_empty() {
+                out.push_str(" – |");
+                continue;
+            }
+            let (m, lo, hi) = bootstrap_mean(&d);
+            let wins = d.iter().filter(|x| **x < 0.0).count();
+            out.push_str(&format!(" {m:.4} [{lo:.4}, {hi:.4}], {wins}/{} |", d.len()));
+        }
+        out.push('\n');
+    }
 }
 
 /// The selection rules against eq. 19, per method that ran more than one

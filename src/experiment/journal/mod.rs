@@ -83,6 +83,7 @@ pub const PHASES: &[&str] = &[
     "cb",
     "randomized_cb",
     "eri",
+    "risk_ei",
     "retry",
     "manual",
 ];

@@ -46,7 +46,7 @@ pub enum SessionError {
     UnknownParameter { name: String, known: String },
     #[error("parameter {name:?} is missing: a policy gives every parameter ({known})")]
     MissingParameter { name: String, known: String },
-    #[error("`phases[{index}].kind`: unknown phase kind {kind:?} (known: random, ei, cb, randomized_cb, eri)")]
+    #[error("`phases[{index}].kind`: unknown phase kind {kind:?} (known: random, ei, cb, randomized_cb, eri, risk_ei)")]
     UnknownPhase { index: usize, kind: String },
     #[error(
         "`phases[{index}].{option}`: does not apply to a phase of this kind (it takes: {takes})"
@@ -275,10 +275,11 @@ impl Session {
 }
 
 /// Phase `index` of a schedule from its kind (`random`, `ei`, `cb`,
-/// `randomized_cb`, `eri`), its count and its options by name, with a
-/// scenario's rules: `ei` takes `xi` (default [`DEFAULT_XI`]) and `epsilon`
-/// (default [`DEFAULT_EPSILON`]); `cb` needs `kappa`; `eri` needs `kappa` and takes `xi0`
-/// (default 0). The ranges are checked by
+/// `randomized_cb`, `eri`, `risk_ei`), its count and its options by name,
+/// with a scenario's rules: `ei` takes `xi` (default [`DEFAULT_XI`]) and
+/// `epsilon` (default [`DEFAULT_EPSILON`]); `cb` needs `kappa`; `eri` needs
+/// `kappa` and takes `xi0` (default 0); `risk_ei` needs `kappa` and takes
+/// `xi` and `epsilon` as `ei` does. The ranges are checked by
 /// [`OptimizerSettingsBuilder::build`](crate::optimizer::OptimizerSettingsBuilder::build).
 pub fn phase(
     index: usize,
@@ -291,6 +292,7 @@ pub fn phase(
         "ei" => &["xi", "epsilon"],
         "cb" => &["kappa"],
         "eri" => &["kappa", "xi0"],
+        "risk_ei" => &["kappa", "xi", "epsilon"],
         _ => {
             return Err(SessionError::UnknownPhase {
                 index,
@@ -328,6 +330,11 @@ pub fn phase(
         "eri" => Selection::Eri {
             kappa: required("kappa")?,
             xi0: given("xi0").unwrap_or(0.0),
+        },
+        "risk_ei" => Selection::RiskEi {
+            kappa: required("kappa")?,
+            xi: given("xi").unwrap_or(DEFAULT_XI),
+            epsilon: given("epsilon").unwrap_or(DEFAULT_EPSILON),
         },
         _ => Selection::RandomizedCb,
     };

@@ -145,6 +145,20 @@ fn phases_take_a_scenarios_options_and_defaults() {
     );
     let cb = phase(2, "cb", 1, &opts(&[("kappa", 2.0)])).expect("cb");
     assert_eq!(cb.selection, Selection::Cb { kappa: 2.0 });
+    let risk = phase(3, "risk_ei", 2, &opts(&[("kappa", -1.5), ("xi", 0.5)])).expect("risk_ei");
+    assert_eq!(
+        risk.selection,
+        Selection::RiskEi {
+            kappa: -1.5,
+            xi: 0.5,
+            epsilon: 0.0
+        }
+    );
+    let e = phase(3, "risk_ei", 2, &opts(&[("xi0", 0.1), ("kappa", 1.0)])).expect_err("xi0");
+    assert_eq!(
+        e.to_string(),
+        "`phases[3].xi0`: does not apply to a phase of this kind (it takes: kappa, xi, epsilon)"
+    );
     let e = phase(2, "cb", 1, &[]).expect_err("no kappa");
     assert_eq!(
         e.to_string(),

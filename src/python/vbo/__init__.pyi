@@ -11,7 +11,7 @@ import numpy.typing as npt
 __version__: str
 
 _Path = Union[str, PathLike[str]]
-PhaseKind = Literal["random", "ei", "cb", "randomized_cb", "eri"]
+PhaseKind = Literal["random", "ei", "cb", "randomized_cb", "eri", "risk_ei"]
 Phase = Union[
     tuple[PhaseKind, int],
     tuple[PhaseKind, int, Mapping[str, float]],
@@ -163,7 +163,7 @@ class Optimizer:
     @property
     def last_phase(self) -> str | None:
         """The phase of the latest `ask()`: `random`, `ei`, `cb`,
-        `randomized_cb`, `eri` or `retry`; None before the first."""
+        `randomized_cb`, `eri`, `risk_ei` or `retry`; None before the first."""
     @property
     def trials(self) -> int:
         """The trials recorded so far, failed ones included."""
