@@ -21,6 +21,7 @@ commands:
                                  the vbo rows of two studies' metrics.csv
                                  (`vbo study --workers W`), paired by seed
     landscape GRID.csv           the uBot grid's facts (REPRODUCTION.md)
+    plus SUMMARY.md...           vbo-plus's κ = 1.5 verdict (issue #17)
 
 The fast tables are tests/docs_numbers.rs's (run by `cargo test`).
 Python 3 standard library only.
@@ -162,6 +163,27 @@ def verdict(*summaries):
 
             word = "; ".join(f"vs {o}: {sign(c)}" for o, c in zip(("bo", "random"), paired))
             rows.append(f"| {scenario} | {' / '.join(regret)} | {paired[0]} | {paired[1]} | {word} |")
+    return "\n".join(rows) + "\n"
+
+
+def plus(*summaries):
+    """Issue #17's κ = 1.5 verdict for `vbo-plus`: the four methods' mean
+    regrets, vbo-plus's paired differences against the other three, and
+    whether its mean is the lowest, read from summary.md."""
+    rows = [
+        "| scenario | κ = 1.5 mean regret [95%]: vbo-plus / vbo / bo / random | paired vbo-plus − vbo (seeds vbo-plus better) | paired vbo-plus − bo | paired vbo-plus − random | vbo-plus lowest? |",
+        "|---|---|---|---|---|---|",
+    ]
+    head = "κ = 1.5"
+    methods = ("vbo-plus", "vbo", "bo", "random")
+    for summary in summaries:
+        for scenario, lines in sections(summary).items():
+            regret = [column(lines, m, head) for m in methods]
+            start = next(i for i, l in enumerate(lines) if l.startswith("Paired by seed: vbo-plus's"))
+            paired = [column(lines[start:], other, head) for other in methods[1:]]
+            means = [float(r.split()[0]) for r in regret]
+            lowest = "yes" if means[0] <= min(means[1:]) else "no"
+            rows.append(f"| {scenario} | {' / '.join(regret)} | {' | '.join(paired)} | {lowest} |")
     return "\n".join(rows) + "\n"
 
 
@@ -482,7 +504,7 @@ def block(text, name):
 
 def main(argv):
     mode, doc, name, command, *args = argv
-    commands = {"rules": rules, "study": study, "verdict": verdict, "fig1": fig1, "grid": grid, "fig4": fig4, "pendulum": pendulum, "workers": workers, "landscape": landscape}
+    commands = {"rules": rules, "study": study, "verdict": verdict, "fig1": fig1, "grid": grid, "fig4": fig4, "pendulum": pendulum, "workers": workers, "landscape": landscape, "plus": plus}
     table = commands[command](*args)
     text = open(doc, encoding="utf-8").read()
     start, end = block(text, name)
