@@ -30,17 +30,21 @@ pub struct PyOptimizer {
 #[pymethods]
 impl PyOptimizer {
     #[new]
-    #[pyo3(signature = (parameters, *, phases, constraints = Vec::new(), surrogate = "vhgp", seed = 0, journal = None))]
+    // One argument per Python keyword of the constructor.
+    #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (parameters, *, phases, constraints = Vec::new(), surrogate = "vhgp", preset = "none", seed = 0, journal = None))]
     fn new(
         py: Python<'_>,
         parameters: &Bound<'_, PyDict>,
         phases: Vec<Bound<'_, PyTuple>>,
         constraints: Vec<(BTreeMap<String, f64>, f64)>,
         surrogate: &str,
+        preset: &str,
         seed: u64,
         journal: Option<PathBuf>,
     ) -> PyResult<Self> {
         let kind = raised(surrogate.parse())?;
+        let preset = raised(session::preset(preset))?;
         let mut builder = OptimizerSettings::builder().surrogate(SurrogateSettings {
             kind,
             ..SurrogateSettings::default()
@@ -66,7 +70,7 @@ impl PyOptimizer {
             let phase = raised(session::phase(index, &kind, count, &options))?;
             builder = builder.phase(phase.selection, phase.count);
         }
-        let settings = raised(builder.build().map_err(SessionError::from))?;
+        let settings = raised(builder.build().map_err(SessionError::from))?.with_preset(preset);
         let session = py.detach(|| Session::new(settings, seed, journal.as_deref()));
         Ok(Self {
             session: raised(session)?,

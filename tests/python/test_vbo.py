@@ -278,3 +278,21 @@ def test_fits_release_the_gil():
     # Holding the GIL, the selection would stop this loop for all its time
     # (as `list.sort` of a few million floats does).
     assert gap < took / 2, (gap, took)
+
+
+def test_the_vbo_plus_preset_runs_the_ei_phase_as_the_risk_ei():
+    box = {"x": (0.0, 1.0)}
+    plus = vbo.Optimizer(box, phases=[("random", 3), ("ei", 2)], preset="vbo-plus", seed=3)
+    plain = vbo.Optimizer(box, phases=[("random", 3), ("ei", 2)], seed=3)
+    phases = []
+    for _ in range(5):
+        params = plus.ask()
+        phases.append(plus.last_phase)
+        plus.tell(params, (params["x"] - 0.3) ** 2)
+        if len(phases) <= 3:
+            # The random trials are the paper's: the preset leaves them be.
+            assert plain.ask() == params
+            plain.tell(params, (params["x"] - 0.3) ** 2)
+    assert phases == ["random"] * 3 + ["risk_ei"] * 2
+    with pytest.raises(ValueError, match='unknown preset "plus"'):
+        vbo.Optimizer(box, phases=[("random", 2)], preset="plus")

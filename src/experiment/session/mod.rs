@@ -30,7 +30,8 @@ use super::journal::{self, Layout, Row};
 use super::{io, replay, write_atomically, write_selections, ExperimentError, Outcome};
 use crate::design::Design;
 use crate::optimizer::{
-    Optimizer, OptimizerSettings, Phase, RiskSelection, Selection, SettingsError, Suggestion,
+    Optimizer, OptimizerSettings, Phase, Preset, RiskSelection, Selection, SettingsError,
+    Suggestion,
 };
 use crate::scenario::{Scenario, DEFAULT_EPSILON, DEFAULT_XI};
 use crate::surrogate::model::Model;
@@ -58,6 +59,8 @@ pub enum SessionError {
     },
     #[error("`phases[{index}].{option}`: is required for this kind of phase")]
     PhaseRequired { index: usize, option: &'static str },
+    #[error("unknown preset {0:?} (known: none, vbo-plus)")]
+    UnknownPreset(String),
     #[error("a point has {found} values but the model has {expected} parameters")]
     Columns { found: usize, expected: usize },
 }
@@ -272,6 +275,14 @@ impl Session {
         }
         Ok(())
     }
+}
+
+/// A preset by its scenario spelling (`none`, `vbo-plus`).
+pub fn preset(name: &str) -> Result<Preset, SessionError> {
+    [Preset::None, Preset::VboPlus]
+        .into_iter()
+        .find(|p| p.name() == name)
+        .ok_or_else(|| SessionError::UnknownPreset(name.to_owned()))
 }
 
 /// Phase `index` of a schedule from its kind (`random`, `ei`, `cb`,

@@ -176,6 +176,16 @@ fn phases_take_a_scenarios_options_and_defaults() {
 }
 
 #[test]
+fn presets_are_named_as_in_a_scenario() {
+    assert_eq!(preset("none").expect("none"), Preset::None);
+    assert_eq!(preset("vbo-plus").expect("vbo-plus"), Preset::VboPlus);
+    assert_eq!(
+        preset("vbo_plus").expect_err("a misspelling").to_string(),
+        "unknown preset \"vbo_plus\" (known: none, vbo-plus)"
+    );
+}
+
+#[test]
 fn policies_are_given_by_name() {
     let names = ["a".to_owned(), "b".to_owned()];
     let named = |o: &[(&str, f64)]| -> Vec<(String, f64)> {

@@ -102,6 +102,7 @@ class Optimizer:
         phases: Sequence[Phase],
         constraints: Sequence[tuple[Mapping[str, float], float]] = ...,
         surrogate: Literal["vhgp", "gp"] = "vhgp",
+        preset: Literal["none", "vbo-plus"] = "none",
         seed: int = 0,
         journal: _Path | None = None,
     ) -> None:
@@ -111,8 +112,12 @@ class Optimizer:
         `phases`: the schedule, starting with `("random", n)`; options:
         `("ei", n, {"xi": 1.0, "epsilon": 0.0})` (the defaults),
         `("cb", n, {"kappa": 2.0})`, `("randomized_cb", n)`,
-        `("eri", n, {"kappa": 1.0, "xi0": 0.0})`. After the last phase the
-        optimizer goes on with it. The surrogate and acquisition use the
+        `("eri", n, {"kappa": 1.0, "xi0": 0.0})`,
+        `("risk_ei", n, {"kappa": 1.5, "xi": 1.0, "epsilon": 0.0})`. After the
+        last phase the optimizer goes on with it. `preset="vbo-plus"` runs
+        the schedule with what the comparison study found to help beyond
+        the paper (the flat-fit guard, and every `ei` phase as `risk_ei` at
+        κ = 1.5; STUDY.md). The surrogate and acquisition use the
         paper's settings (10 and 25 restarts, 80 Gauss-Hermite nodes); a
         failed trial is left out of the model. For other settings use a
         scenario file and `from_scenario`. `seed` (default 0; the command
