@@ -241,15 +241,12 @@ fn randomized_cb_draws_kappa_from_a_standard_normal() {
     }
 }
 
-#[test]
-fn epsilon_random_ei_is_random_at_rate_epsilon() {
-    let n = 3000;
+/// Over `n` seeds at ε = 0.3 (60 at ε = 0 and 1), the share of `phase`'s
+/// first trial that is random lies within 4 binomial stds of ε.
+fn random_at_rate_epsilon(selection: impl Fn(f64) -> Selection, phase: &str, n: usize) {
     for epsilon in [0.3, 0.0, 1.0] {
         let settings = settings(
-            &[
-                (Selection::Random, 3),
-                (Selection::Ei { xi: 0.1, epsilon }, 1),
-            ],
+            &[(Selection::Random, 3), (selection(epsilon), 1)],
             SurrogateKind::Gp,
             1,
         );
@@ -257,19 +254,36 @@ fn epsilon_random_ei_is_random_at_rate_epsilon() {
         let mut random = 0usize;
         for seed in 0..seeds as u64 {
             let s = warmed_up(&settings, seed, 3).suggest().expect("suggests");
-            assert_eq!(s.phase, "ei");
-            assert!(s.kappa.is_none());
+            assert_eq!(s.phase, phase);
             assert!((-1.0..=2.0).contains(&s.theta[0]));
+            // Only a model-based risk EI trial aims at a κ.
+            assert_eq!(s.kappa.is_some(), phase == "risk_ei" && !s.random);
             random += usize::from(s.random);
         }
         let rate = random as f64 / seeds as f64;
         let half_width = 4.0 * (epsilon * (1.0 - epsilon) / seeds as f64).sqrt();
-        println!("ε = {epsilon}: {random}/{seeds} random ({rate:.4}), allowed ±{half_width:.4}");
+        println!(
+            "{phase} ε = {epsilon}: {random}/{seeds} random ({rate:.4}), allowed ±{half_width:.4}"
+        );
         assert!(
             (rate - epsilon).abs() <= half_width,
-            "ε = {epsilon}: {random}/{seeds} random"
+            "{phase} ε = {epsilon}: {random}/{seeds} random"
         );
     }
+}
+
+#[test]
+fn epsilon_random_ei_is_random_at_rate_epsilon() {
+    random_at_rate_epsilon(|epsilon| Selection::Ei { xi: 0.1, epsilon }, "ei", 3000);
+    random_at_rate_epsilon(
+        |epsilon| Selection::RiskEi {
+            kappa: 1.5,
+            xi: 0.1,
+            epsilon,
+        },
+        "risk_ei",
+        1000,
+    );
     // The coin is the first draw of each trial's stream: a fixed seed and
     // trial give the same decision and policy every time.
     let settings = settings(
