@@ -223,8 +223,18 @@ $(R)/study-plus-heldout/summary.md: $(PLUS_SCENARIOS) $(VBO)
 	rm -rf $(@D)
 	$(VBO) study $(PLUS_SCENARIOS) --methods vbo,vbo-plus,bo,random --seeds 101..120 --out $(@D)
 
+# The pendulum ran only after the preset was fixed: both blocks are held out.
+$(R)/study-plus-pendulum/summary.md: scenarios/fig3-pendulum-vbo.toml $(VBO)
+	rm -rf $(@D)
+	$(VBO) study $< --methods vbo,vbo-plus,bo,random --seeds 1..20 --out $(@D)
+
+$(R)/study-plus-pendulum-heldout/summary.md: scenarios/fig3-pendulum-vbo.toml $(VBO)
+	rm -rf $(@D)
+	$(VBO) study $< --methods vbo,vbo-plus,bo,random --seeds 101..120 --out $(@D)
+
 STUDIES := $(R)/study-main/summary.md $(R)/study-synthetic/summary.md $(R)/study-risk-pendulum/summary.md \
-    $(R)/study-hartmann-w4/summary.md $(R)/study-plus/summary.md $(R)/study-plus-heldout/summary.md
+    $(R)/study-hartmann-w4/summary.md $(R)/study-plus/summary.md $(R)/study-plus-heldout/summary.md \
+    $(R)/study-plus-pendulum/summary.md $(R)/study-plus-pendulum-heldout/summary.md
 DOCS_INPUTS := $(R)/study-risk-tune/summary.md $(R)/study-risk-heldout/summary.md $(R)/fig3-risk/done \
     $(STUDIES) $(R)/fig2/grid.csv $(R)/fig4/fig4.png $(R)/fig6/grid.csv
 
@@ -242,6 +252,8 @@ define docs_tables
 	$(DOCS) $(1) STUDY.md workers workers $(R)/study-synthetic $(R)/study-hartmann-w4 hartmann3-vbo
 	$(DOCS) $(1) STUDY.md plus-tune plus $(R)/study-plus/summary.md
 	$(DOCS) $(1) STUDY.md plus-heldout plus $(R)/study-plus-heldout/summary.md
+	$(DOCS) $(1) STUDY.md plus-pendulum plus $(R)/study-plus-pendulum/summary.md
+	$(DOCS) $(1) STUDY.md plus-pendulum-heldout plus $(R)/study-plus-pendulum-heldout/summary.md
 	$(DOCS) $(1) REPRODUCTION.md fig2 grid $(VBO) scenarios/fig2-pendulum-grid.toml $(R)/fig2/grid.csv
 	$(DOCS) $(1) REPRODUCTION.md fig4-selections fig4 $(R)/fig4/fig4-episodes.csv
 	$(DOCS) $(1) REPRODUCTION.md fig3 pendulum $(VBO) $(R)/fig3-risk $(RISK_SEEDS)
