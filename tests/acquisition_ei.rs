@@ -241,6 +241,18 @@ fn theta_gradients_match_finite_differences() {
         Criterion::eri(-1.0, 0.0),
         Criterion::Cb { kappa: 1.5 },
         Criterion::Cb { kappa: -2.0 },
+        Criterion::RiskEi {
+            kappa: 0.0,
+            xi: 0.1,
+        },
+        Criterion::RiskEi {
+            kappa: 1.5,
+            xi: 0.0,
+        },
+        Criterion::RiskEi {
+            kappa: -1.5,
+            xi: 0.2,
+        },
     ];
     let points = [
         [0.1, 0.1],

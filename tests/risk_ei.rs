@@ -1,6 +1,7 @@
 //! The risk EI (`Criterion::RiskEi`): its value against a brute-force
-//! integral over the latent mean with the incumbent found by hand, its
-//! gradient against central differences, and the behaviour it exists for:
+//! integral over the latent mean with the incumbent found by hand (its
+//! gradient is `tests/acquisition_ei.rs`'s, with the other criteria), and
+//! the behaviour it exists for:
 //! on two basins of equal mean and different noise, κ > 0 searches the
 //! quiet one and κ < 0 the loud one, where eq. 12's EI is drawn to the
 //! loud one whatever the user will select with.
@@ -131,37 +132,6 @@ fn the_incumbent_moves_with_kappa() {
     // 0.05): 1.517 against 1.744.
     assert_eq!(TRAINING[averse], 0.05);
     assert_eq!(TRAINING[seeking], 0.95);
-}
-
-#[test]
-fn risk_ei_gradients_match_central_differences() {
-    let surrogate = support::wavy_2d();
-    let points = [
-        [0.1, 0.1],
-        [0.35, 0.8],
-        [0.5, 0.5],
-        [0.9, 0.2],
-        [0.72, 0.64],
-    ];
-    for (kappa, xi) in [(0.0, 0.1), (1.5, 0.0), (-1.5, 0.2), (2.0, 0.05)] {
-        let acquisition =
-            Acquisition::new(&surrogate, &Criterion::RiskEi { kappa, xi }).expect("valid");
-        let mut worst = 0.0_f64;
-        for z in &points {
-            let (value, gradient) = acquisition.score_with_gradient(z).expect("scores");
-            let fd = support::finite_difference(|z| acquisition.score(z).expect("scores"), z, 1e-6);
-            let norm = fd.iter().map(|g| g * g).sum::<f64>().sqrt();
-            for (a, f) in gradient.iter().zip(&fd) {
-                let error = (a - f).abs() / norm;
-                worst = worst.max(error);
-                assert!(
-                    error <= 1e-5,
-                    "κ {kappa} at {z:?}: {gradient:?} vs {fd:?} (value {value:e})"
-                );
-            }
-        }
-        println!("κ = {kappa}: worst relative gradient error {worst:.2e}");
-    }
 }
 
 /// The maximizer of `criterion` on `[0, 1]` for the two-basin surrogate.
