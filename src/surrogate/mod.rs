@@ -6,6 +6,7 @@
 //! convert to original units for the user.
 
 pub mod believer;
+pub mod classifier;
 pub mod diagnostics;
 pub mod fit;
 pub mod gp;
