@@ -188,20 +188,33 @@ pub struct Classifier {
     rule: GaussLegendre,
 }
 
+/// The log hyperpriors at `p = (log σ², log ℓ)` ([`priors`]), their
+/// gradient added to `gradient`.
+fn log_prior(p: &[f64], gradient: &mut [f64]) -> f64 {
+    let (variance, lengthscale) = priors();
+    let mut value = 0.0;
+    for (i, (g, &v)) in gradient.iter_mut().zip(p).enumerate() {
+        let prior = if i == 0 { variance } else { lengthscale };
+        let (lp, dlp) = prior.log_density(v);
+        value += lp;
+        *g += dlp;
+    }
+    value
+}
+
 /// `log q(y | X)` plus the log hyperpriors at `p`, with its gradient in
 /// `p`, or `None` where the Laplace approximation fails.
 fn objective(x: &[Vec<f64>], t: &[f64], p: &[f64], gradient: &mut [f64]) -> Option<f64> {
     let kernel = SquaredExponential::from_log(p[0], &p[1..])?;
     let laplace = Laplace::at(&kernel, x, t)?;
-    let (variance, lengthscale) = priors();
-    let mut value = laplace.evidence;
-    for (i, (g, d)) in gradient.iter_mut().zip(&laplace.d_evidence).enumerate() {
-        let prior = if i == 0 { variance } else { lengthscale };
-        let (lp, dlp) = prior.log_density(p[i]);
-        value += lp;
-        *g = d + dlp;
-    }
+    gradient.copy_from_slice(&laplace.d_evidence);
+    let value = laplace.evidence + log_prior(p, gradient);
     value.is_finite().then_some(value)
+}
+
+/// 1 for a failed trial, 0 for one that did not fail.
+fn targets(failed: &[bool]) -> Vec<f64> {
+    failed.iter().map(|&f| f64::from(u8::from(f))).collect()
 }
 
 impl Classifier {
@@ -220,7 +233,7 @@ impl Classifier {
                 inputs: x.len(),
             });
         }
-        let t: Vec<f64> = failed.iter().map(|&f| f64::from(u8::from(f))).collect();
+        let t = targets(failed);
         let dim = fit::validate(x, &t)?;
         let mut ranges = vec![(-1.0, 2.0)];
         ranges.extend(std::iter::repeat_n((0.05_f64.ln(), 2.0_f64.ln()), dim));
@@ -244,7 +257,7 @@ impl Classifier {
 
     /// The classifier at the log hyperparameters `p = (log σ², log ℓ)`.
     pub fn at(x: &[Vec<f64>], failed: &[bool], p: &[f64]) -> Result<Self, ClassifierError> {
-        let t: Vec<f64> = failed.iter().map(|&f| f64::from(u8::from(f))).collect();
+        let t = targets(failed);
         let dim = fit::validate(x, &t)?;
         if p.len() != dim + 1 {
             return Err(ClassifierError::Hyperparameters(p.len(), dim + 1));
@@ -253,7 +266,7 @@ impl Classifier {
         let kernel = SquaredExponential::from_log(p[0], &p[1..]).ok_or_else(laplace_error)?;
         let laplace = Laplace::at(&kernel, x, &t).ok_or_else(laplace_error)?;
         let mut scratch = vec![0.0; p.len()];
-        let evidence_with_priors = objective(x, &t, p, &mut scratch).ok_or_else(laplace_error)?;
+        let evidence_with_priors = laplace.evidence + log_prior(p, &mut scratch);
         Ok(Self {
             x: x.to_vec(),
             kernel,
