@@ -101,6 +101,24 @@ fn log_sigmoid(f: f64) -> f64 {
     }
 }
 
+/// `chol(B)`, `B = I + W^½ K W^½`, built entry by entry (`s_i K_ij s_j`),
+/// not by two dense products with a diagonal matrix.
+fn b_cholesky(k: &DMatrix<f64>, w_sqrt: &DVector<f64>) -> Option<Cholesky<f64, Dyn>> {
+    let n = k.nrows();
+    let b = DMatrix::from_fn(n, n, |i, j| {
+        w_sqrt[i] * k[(i, j)] * w_sqrt[j] + if i == j { 1.0 } else { 0.0 }
+    });
+    b.cholesky()
+}
+
+/// `diag(s) M`: row `i` of `m` times `s_i`.
+fn rows_scaled(mut m: DMatrix<f64>, s: &DVector<f64>) -> DMatrix<f64> {
+    for (i, &si) in s.iter().enumerate() {
+        m.row_mut(i).scale_mut(si);
+    }
+    m
+}
+
 impl Laplace {
     /// Newton's method for the mode `f̂` of `log p(y | f) − ½ fᵀ K⁻¹ f`
     /// (R&W Algorithm 3.1), then the evidence and its gradient
@@ -123,8 +141,7 @@ impl Laplace {
             let pi = f.map(sigmoid);
             let w = pi.map(|p| p * (1.0 - p));
             let w_sqrt = w.map(f64::sqrt);
-            let ws = DMatrix::from_diagonal(&w_sqrt);
-            let chol = (DMatrix::identity(n, n) + &ws * &k * &ws).cholesky()?;
+            let chol = b_cholesky(&k, &w_sqrt)?;
             let b = w.component_mul(&f) + (&tv - &pi);
             let inner = chol.solve(&w_sqrt.component_mul(&(&k * &b)));
             let a_new = &b - w_sqrt.component_mul(&inner);
@@ -147,8 +164,7 @@ impl Laplace {
         let pi = f.map(sigmoid);
         let w = pi.map(|p| p * (1.0 - p));
         let w_sqrt = w.map(f64::sqrt);
-        let ws = DMatrix::from_diagonal(&w_sqrt);
-        let chol = (DMatrix::identity(n, n) + &ws * &k * &ws).cholesky()?;
+        let chol = b_cholesky(&k, &w_sqrt)?;
         let gradient = &tv - &pi;
         let log_det_half: f64 = chol.l().diagonal().iter().map(|l| l.ln()).sum();
         let evidence = -0.5 * a.dot(&f) + log_lik(&f) - log_det_half;
@@ -157,8 +173,10 @@ impl Laplace {
         // s2_i = −½ [(K⁻¹ + W)⁻¹]_ii ∂W_ii/∂f_i with ∂W_ii/∂f_i =
         // π(1 − π)(1 − 2π) (= −∂³ log p/∂f³: W is minus the Hessian; the
         // sign is the one central differences confirm, tests/classifier.rs).
-        let r = &ws * chol.solve(&ws);
-        let c = chol.l().solve_lower_triangular(&(&ws * &k))?;
+        let r = rows_scaled(chol.solve(&DMatrix::from_diagonal(&w_sqrt)), &w_sqrt);
+        let c = chol
+            .l()
+            .solve_lower_triangular(&rows_scaled(k.clone(), &w_sqrt))?;
         let d_w = pi.zip_map(&w, |p, w| w * (1.0 - 2.0 * p));
         let s2 = DVector::from_iterator(
             n,
