@@ -190,6 +190,37 @@ fn the_fall_probability_matches_a_brute_force_integral() {
 }
 
 #[test]
+fn the_fall_probability_gradient_matches_central_differences() {
+    let (x, failed) = data(30, 2, 5, |x| sigmoid(5.0 * (x[0] - 0.5)));
+    let mut worst = 0.0_f64;
+    for p in POINTS {
+        let c = Classifier::at(&x, &failed, &p).expect("a classifier");
+        // Inside the data, at its edge and beyond it (where s² ≈ σ²).
+        for z in [[0.2, 0.7], [0.5, 0.5], [0.95, 0.1], [1.4, -0.3]] {
+            let (_, gradient) = c.probability_with_gradient(&z);
+            let h = 1e-6;
+            for d in 0..2 {
+                let at = |delta: f64| {
+                    let mut q = z;
+                    q[d] += delta;
+                    c.probability(&q)
+                };
+                let fd = (at(h) - at(-h)) / (2.0 * h);
+                let error = (gradient[d] - fd).abs() / fd.abs().max(1e-3);
+                worst = worst.max(error);
+                assert!(
+                    error <= 1e-6,
+                    "p {p:?} z {z:?} ∂{d}: {} vs {fd}",
+                    gradient[d]
+                );
+            }
+            assert_eq!(c.probability_with_gradient(&z).0, c.probability(&z));
+        }
+    }
+    println!("worst relative gradient error: {worst:.2e}");
+}
+
+#[test]
 fn the_fitted_fall_probability_is_calibrated() {
     // Failures beyond x₁ ≈ 0.6 in 2-D, 150 training trials.
     let truth = |x: &[f64]| sigmoid(9.0 * (x[0] - 0.6) + 2.0 * (x[1] - 0.5));
@@ -238,15 +269,13 @@ fn bad_input_is_refused() {
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     assert_eq!(
         Classifier::fit(&x, &failed[..9], &FitSettings::default(), &mut rng)
-            .err()
-            .expect("refused")
+            .expect_err("refused")
             .to_string(),
         "the failure flags and the inputs differ in length: 9 flags, 10 inputs"
     );
     assert_eq!(
         Classifier::at(&x, &failed, &[0.0, 0.0])
-            .err()
-            .expect("refused")
+            .expect_err("refused")
             .to_string(),
         "2 log hyperparameters were given, the classifier has 3"
     );

@@ -145,7 +145,7 @@ fn check_problem(surrogate: &dyn Surrogate, problem: &Slsqp) -> Result<(), Acqui
     Ok(())
 }
 
-fn random_starts<R: Rng + ?Sized>(
+pub(super) fn random_starts<R: Rng + ?Sized>(
     problem: &Slsqp,
     restarts: usize,
     rng: &mut R,
@@ -225,7 +225,7 @@ fn best_evaluated(acquisition: &Acquisition<'_>, problem: &Slsqp) -> Vec<Vec<f64
 /// violates some is moved onto the violated half-spaces (by alternating
 /// orthogonal projections, each 1e-12 inside, then clipped to the box).
 /// The move is of the size of the tolerance, so the score barely changes.
-fn into_feasible(problem: &Slsqp, mut z: Vec<f64>) -> Vec<f64> {
+pub(super) fn into_feasible(problem: &Slsqp, mut z: Vec<f64>) -> Vec<f64> {
     for _ in 0..50 {
         if problem.violation(&z) <= 0.0 {
             break;

@@ -25,6 +25,7 @@
 
 mod improvement;
 mod maximize;
+pub mod mixture;
 pub mod penalty;
 mod quadrature;
 mod spread;

@@ -58,6 +58,13 @@ pub(crate) struct FitArgs {
     /// the flat one (the paper's fit, with a warning) or `prefer-structure`.
     #[arg(long, value_enum, default_value_t = FlatFitArg::Keep)]
     flat_fit: FlatFitArg,
+    /// Model falls as falls: the column flagging failed trials (`true` or
+    /// `1`; the uBot's `failed`, or the journal's `failure` for trials
+    /// recorded with a penalty). The cost model is fitted to the trials
+    /// that did not fail, a GP classifier to all of them, and `predict` and
+    /// `select` use the mixture of the two.
+    #[arg(long, value_name = "COLUMN")]
+    failed_column: Option<String>,
 }
 
 /// `--flat-fit`'s values ([`FlatFit`]).
@@ -68,8 +75,13 @@ enum FlatFitArg {
 }
 
 pub(crate) fn fit(args: FitArgs) -> anyhow::Result<()> {
-    let trials = vbo::experiment::dataset::read_trials(&args.data, &args.params)?
-        .window(&args.data, args.max_points)?;
+    let trials = match &args.failed_column {
+        Some(column) => {
+            vbo::experiment::dataset::read_flagged_trials(&args.data, &args.params, column)?
+        }
+        None => vbo::experiment::dataset::read_trials(&args.data, &args.params)?,
+    }
+    .window(&args.data, args.max_points)?;
     eprintln!(
         "fitting a {} to {} trials of {} ({} restarts)",
         format!("{:?}", args.surrogate).to_lowercase(),
@@ -91,16 +103,29 @@ pub(crate) fn fit(args: FitArgs) -> anyhow::Result<()> {
         ..FitSettings::default()
     };
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
-    let model = Model::fit(
-        args.surrogate,
-        args.params,
-        &bounds,
-        Vec::new(),
-        &trials.x,
-        &trials.y,
-        &settings,
-        &mut rng,
-    )
+    let model = match &trials.failed {
+        Some(failed) => Model::fit_with_failures(
+            args.surrogate,
+            args.params,
+            &bounds,
+            Vec::new(),
+            &trials.x,
+            &trials.y,
+            failed,
+            &settings,
+            &mut rng,
+        ),
+        None => Model::fit(
+            args.surrogate,
+            args.params,
+            &bounds,
+            Vec::new(),
+            &trials.x,
+            &trials.y,
+            &settings,
+            &mut rng,
+        ),
+    }
     .with_context(|| format!("fitting {}", args.data.display()))?;
     model.save(&args.out)?;
     summarize(&model);
@@ -146,6 +171,24 @@ fn summarize(model: &Model) {
     if let Some(flat) = model.flat_alternative() {
         eprintln!("warning: {flat}");
     }
+    if let Some(f) = model.failures() {
+        let kernel = f.classifier().kernel();
+        let scales: Vec<f64> = kernel
+            .lengthscales()
+            .iter()
+            .zip(&model.input_transform().scale)
+            .map(|(l, s)| l * s)
+            .collect();
+        eprintln!(
+            "failures: {} of {} trials failed, costing {:.6} ± {:.6}; the classifier's latent std {:.4}, length scales {}",
+            f.x().len(),
+            f.x().len() + model.x().len(),
+            f.cost().mean,
+            f.cost().var.sqrt(),
+            kernel.variance().sqrt(),
+            named(&scales)
+        );
+    }
 }
 
 #[derive(Args, Debug)]
@@ -179,6 +222,12 @@ pub(crate) fn predict(args: PredictArgs) -> anyhow::Result<()> {
     let model = Model::load(&args.model)?;
     let points = vbo::experiment::dataset::read_points(&args.at, model.parameters())?;
     let predictions: Vec<_> = points.iter().map(|p| model.predict(p)).collect();
+    let mixtures: Option<Vec<_>> = model.failures().map(|_| {
+        points
+            .iter()
+            .filter_map(|p| model.predict_mixture(p))
+            .collect()
+    });
     match &args.out {
         Some(path) => {
             let file = std::fs::File::create(path)
@@ -188,6 +237,7 @@ pub(crate) fn predict(args: PredictArgs) -> anyhow::Result<()> {
                 model.parameters(),
                 &points,
                 &predictions,
+                mixtures.as_deref(),
             )?;
         }
         None => vbo::experiment::dataset::write_predictions(
@@ -195,6 +245,7 @@ pub(crate) fn predict(args: PredictArgs) -> anyhow::Result<()> {
             model.parameters(),
             &points,
             &predictions,
+            mixtures.as_deref(),
         )?,
     }
     Ok(())
@@ -246,6 +297,11 @@ pub(crate) struct SelectArgs {
     /// --scenario, instead of its `report.selection`).
     #[arg(long)]
     ignorance: Option<f64>,
+    /// --scenario only: model falls as falls, with this journal column
+    /// flagging the failed trials (as `vbo fit --failed-column`), and
+    /// select by eq. 19 on the failure mixture.
+    #[arg(long, value_name = "COLUMN", requires = "scenario")]
+    failed_column: Option<String>,
     /// Write the selections here instead of stdout.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -281,6 +337,7 @@ pub(crate) fn select(args: SelectArgs) -> anyhow::Result<()> {
                 args.seed.unwrap_or(1),
                 rule.unwrap_or(scenario.report().selection),
                 &kappas,
+                args.failed_column.as_deref(),
             )?;
             if let Some(torn) = torn {
                 eprintln!(

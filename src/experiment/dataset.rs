@@ -12,6 +12,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use super::table::{self, Table};
+use crate::surrogate::mixture::MixturePrediction;
 use crate::surrogate::model::OriginalPrediction;
 
 /// The name of the cost column.
@@ -28,6 +29,11 @@ pub const PREDICTION_COLUMNS: [&str; 8] = [
     "noise_log_var",
     "noise_std",
 ];
+
+/// The columns after [`PREDICTION_COLUMNS`] for a model with a failure
+/// part: the probability that a trial fails, and the failure mixture's
+/// mean and std ([`crate::surrogate::mixture`]).
+pub const MIXTURE_COLUMNS: [&str; 3] = ["fail_probability", "mixture_mean", "mixture_std"];
 
 /// Why a table could not be read or written.
 #[derive(Debug, thiserror::Error)]
@@ -69,6 +75,13 @@ pub enum DatasetError {
         line: u64,
         value: f64,
     },
+    #[error("{path}, line {line}, column {column:?}: {text:?} is not a failure flag (true, false, 1 or 0)")]
+    NotAFlag {
+        path: PathBuf,
+        line: u64,
+        column: String,
+        text: String,
+    },
     #[error("{path}: {rows} data rows; fitting needs at least 2")]
     TooFew { path: PathBuf, rows: usize },
     #[error("{path}: {rows} data rows; fitting more than {limit} is slow (O(N³) per step): pass --max-points M to fit the latest M rows")]
@@ -88,6 +101,9 @@ pub struct Trials {
     pub x: Vec<Vec<f64>>,
     /// N costs.
     pub y: Vec<f64>,
+    /// N failure flags, when the trials were read with a flag column
+    /// ([`read_flagged_trials`]).
+    pub failed: Option<Vec<bool>>,
 }
 
 /// The most rows `vbo fit` fits without `--max-points`: a VHGP fit costs
@@ -116,6 +132,9 @@ impl Trials {
             Some(m) if m < rows => {
                 self.x.drain(..rows - m);
                 self.y.drain(..rows - m);
+                if let Some(failed) = &mut self.failed {
+                    failed.drain(..rows - m);
+                }
                 Ok(self)
             }
             _ => Ok(self),
@@ -128,46 +147,76 @@ impl Trials {
 /// cost (a non-empty `failure` column) is left out, as `vbo run` leaves it
 /// out of its model.
 pub fn read_trials(path: &Path, params: &[String]) -> Result<Trials, DatasetError> {
+    read(path, params, None)
+}
+
+/// [`read_trials`] with each trial's failure flag from the column `flag`:
+/// `true`/`false` or `1`/`0` (the uBot's `failed`), or, for the journal's
+/// own `failure` column, failed when it is not empty (a hand-run failure
+/// recorded with a penalty cost).
+pub fn read_flagged_trials(
+    path: &Path,
+    params: &[String],
+    flag: &str,
+) -> Result<Trials, DatasetError> {
+    read(path, params, Some(flag))
+}
+
+fn read(path: &Path, params: &[String], flag: Option<&str>) -> Result<Trials, DatasetError> {
     let mut columns: Vec<String> = params.to_vec();
+    columns.extend(flag.map(str::to_owned));
     columns.push(COST.to_owned());
-    let rows = read_columns(path, &columns, true)?;
+    let rows = read_columns(path, &columns, true, flag)?;
     if rows.len() < 2 {
         return Err(DatasetError::TooFew {
             path: path.to_owned(),
             rows: rows.len(),
         });
     }
+    let mut failed = flag.map(|_| Vec::with_capacity(rows.len()));
     let (x, y) = rows
         .into_iter()
         .map(|mut r| {
             let cost = r.pop().unwrap_or(f64::NAN);
+            if let Some(failed) = &mut failed {
+                failed.push(r.pop().is_some_and(|f| f == 1.0));
+            }
             (r, cost)
         })
         .unzip();
-    Ok(Trials { x, y })
+    Ok(Trials { x, y, failed })
 }
 
 /// Reads the columns `params` of a CSV with a header row: the points at
 /// which to predict.
 pub fn read_points(path: &Path, params: &[String]) -> Result<Vec<Vec<f64>>, DatasetError> {
-    read_columns(path, params, false)
+    read_columns(path, params, false, None)
 }
 
 /// Writes the header and one row per point: the parameters, then
-/// [`PREDICTION_COLUMNS`].
+/// [`PREDICTION_COLUMNS`], then, for a model with a failure part,
+/// [`MIXTURE_COLUMNS`] (the prediction columns then describe the trials
+/// that do not fail).
 pub fn write_predictions<W: Write>(
     out: W,
     params: &[String],
     points: &[Vec<f64>],
     predictions: &[OriginalPrediction],
+    mixtures: Option<&[MixturePrediction]>,
 ) -> Result<(), DatasetError> {
     let header: Vec<&str> = params
         .iter()
         .map(String::as_str)
         .chain(PREDICTION_COLUMNS)
+        .chain(
+            mixtures
+                .map_or(&[][..], |_| &MIXTURE_COLUMNS[..])
+                .iter()
+                .copied(),
+        )
         .collect();
     let mut table = Table::new(out, &header)?;
-    for (point, p) in points.iter().zip(predictions) {
+    for (i, (point, p)) in points.iter().zip(predictions).enumerate() {
         let mut row = point.clone();
         row.extend([
             p.mean,
@@ -179,6 +228,9 @@ pub fn write_predictions<W: Write>(
             p.noise_log_var,
             p.noise_std(),
         ]);
+        if let Some(m) = mixtures.and_then(|m| m.get(i)) {
+            row.extend([m.fail_probability, m.mean(), m.std()]);
+        }
         table.row(&table::numbers(&row))?;
     }
     table.finish()?;
@@ -187,10 +239,12 @@ pub fn write_predictions<W: Write>(
 
 /// The numbers in `columns` of every row; with `skip_failed`, rows whose
 /// `failure` column is non-empty and whose last column is empty are left out.
+/// The column named `flag` holds a failure flag, read as 1 or 0.
 fn read_columns(
     path: &Path,
     columns: &[String],
     skip_failed: bool,
+    flag: Option<&str>,
 ) -> Result<Vec<Vec<f64>>, DatasetError> {
     let csv_error = |source| DatasetError::Csv {
         path: path.to_owned(),
@@ -251,6 +305,14 @@ fn read_columns(
             .zip(columns)
             .map(|(&i, column)| {
                 let text = &record[i];
+                if Some(column.as_str()) == flag {
+                    return failure_flag(text, column).ok_or_else(|| DatasetError::NotAFlag {
+                        path: path.to_owned(),
+                        line,
+                        column: column.clone(),
+                        text: text.to_owned(),
+                    });
+                }
                 let value: f64 = text.parse().map_err(|_| DatasetError::NotANumber {
                     path: path.to_owned(),
                     line,
@@ -278,4 +340,16 @@ fn read_columns(
         rows.push(row);
     }
     Ok(rows)
+}
+
+/// A failure flag as 1 or 0: `true`/`false`, `1`/`0`, or for the journal's
+/// `failure` column any reason (failed) or none.
+fn failure_flag(text: &str, column: &str) -> Option<f64> {
+    match text {
+        "true" | "1" => Some(1.0),
+        "false" | "0" => Some(0.0),
+        "" if column == crate::experiment::journal::FAILURE => Some(0.0),
+        _ if column == crate::experiment::journal::FAILURE => Some(1.0),
+        _ => None,
+    }
 }

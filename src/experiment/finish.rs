@@ -130,11 +130,18 @@ pub fn write_selections<W: Write>(
     let mut header = vec!["kappa".to_owned()];
     header.extend_from_slice(parameters);
     header.extend(["mean", "std", "noise_std", "latent_std"].map(String::from));
+    let mixture = selections.iter().any(|s| s.fail_probability.is_some());
+    if mixture {
+        header.push("fail_probability".to_owned());
+    }
     let mut table = Table::new(out, &header)?;
     for s in selections {
         let mut row = vec![s.kappa];
         row.extend(&s.theta);
         row.extend([s.mean, s.std, s.noise_std, s.latent_std]);
+        if mixture {
+            row.push(s.fail_probability.unwrap_or(f64::NAN));
+        }
         table.row(&table::numbers(&row))?;
     }
     table.finish().map(|_| ())

@@ -26,11 +26,11 @@ use std::str::FromStr;
 
 use super::journal::{self, Holder, Journal, Layout, Row, RunLock};
 use super::pending::{self, Pending};
-use super::{journal_layout, replay, ExperimentError};
+use super::{dataset, journal_layout, replay, ExperimentError};
 use crate::acquisition::SelectionRule;
 use crate::optimizer::{Optimizer, RiskSelection, Suggestion};
 use crate::scenario::Scenario;
-use crate::surrogate::model::{Model, OriginalPrediction};
+use crate::surrogate::model::{Model, ModelError, OriginalPrediction};
 
 /// The phase recorded for a trial whose policy is not the slot's
 /// suggestion.
@@ -418,13 +418,16 @@ pub(crate) fn append_by_hand(
 /// N's suggestion stream, `select` with its trial stream), so on the journal
 /// of a finished run with that run's seed it gives that run's
 /// `model.json` and `selections.csv`. Also returns the torn last line
-/// ignored, if any.
+/// ignored, if any. With `failed_column`, the model gets a failure part
+/// from that column's flags ([`Optimizer::fit_with_failures`]) and selects
+/// on its failure mixture.
 pub fn select_from_journal(
     scenario: &Scenario,
     data: &Path,
     seed: u64,
     rule: SelectionRule,
     kappas: &[f64],
+    failed_column: Option<&str>,
 ) -> Result<(Model, Vec<RiskSelection>, Option<String>), ExperimentError> {
     if !data.exists() {
         return Err(ExperimentError::Io {
@@ -433,7 +436,19 @@ pub fn select_from_journal(
         });
     }
     let (optimizer, torn) = hand_trials(scenario, data, seed)?;
-    let model = optimizer.fit()?;
+    let model = match failed_column {
+        None => optimizer.fit()?,
+        Some(column) => {
+            let trials = dataset::read_flagged_trials(data, &scenario.space().names(), column)?;
+            if trials.x != optimizer.x() {
+                return Err(ExperimentError::Model(ModelError::Inconsistent(format!(
+                    "{}: the rows read with the flags of column {column:?} are not the journal's trials",
+                    data.display()
+                ))));
+            }
+            optimizer.fit_with_failures(trials.failed.as_deref().unwrap_or_default())?
+        }
+    };
     let selections = optimizer.select_by(&model, rule, kappas)?;
     Ok((model, selections, torn))
 }

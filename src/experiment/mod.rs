@@ -64,6 +64,8 @@ pub enum ExperimentError {
     },
     #[error(transparent)]
     Model(#[from] ModelError),
+    #[error(transparent)]
+    Dataset(#[from] dataset::DatasetError),
     #[error("{path}: {source}")]
     Io {
         path: String,

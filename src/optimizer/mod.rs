@@ -16,7 +16,10 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
+mod selection;
 mod settings;
+
+pub use selection::{select, select_by, RiskSelection};
 
 pub use settings::{
     AcquisitionSettings, FailurePolicy, OptimizerSettings, OptimizerSettingsBuilder, Phase, Preset,
@@ -24,7 +27,7 @@ pub use settings::{
     PLUS_KAPPA,
 };
 
-use crate::acquisition::{self, AcquisitionError, Criterion, SelectionRule, Spread};
+use crate::acquisition::{self, AcquisitionError, Criterion, SelectionRule};
 use crate::design::{self, Design};
 use crate::optim::{uniform_start, OptimError, Slsqp};
 use crate::space::{self, PolicyError};
@@ -59,6 +62,8 @@ pub enum BoError {
         #[source]
         source: ModelError,
     },
+    #[error("a model with a failure part selects by eq. 19 on its failure mixture only; the risk bound (--ignorance, selection = \"risk\") is not defined for it")]
+    MixtureRule,
 }
 
 /// Which purpose a random stream serves within one trial.
@@ -97,23 +102,6 @@ pub struct Suggestion {
 pub struct Batch {
     pub suggestions: Vec<Suggestion>,
     pub model: Option<Model>,
-}
-
-/// A risk-sensitive selection in original units (eq. 19, or the risk bound
-/// of [`SelectionRule::Risk`], at one κ).
-#[derive(Debug, Clone, PartialEq)]
-pub struct RiskSelection {
-    pub kappa: f64,
-    pub theta: Vec<f64>,
-    /// E\[Ĵ*\] at θ.
-    pub mean: f64,
-    /// s* = √V\[Ĵ*\] at θ.
-    pub std: f64,
-    /// The cost's own noise std √exp(μ* + σ*²/2) at θ (risk).
-    pub noise_std: f64,
-    /// The latent std c* at θ (the model's ignorance of the mean); with
-    /// `noise_std`, `std² = noise_std² + latent_std²`.
-    pub latent_std: f64,
 }
 
 /// The phase name of a failed policy run again ([`FailurePolicy::Retry`]).
@@ -387,7 +375,7 @@ impl Optimizer {
         };
         let model: &Model = match model {
             Some(model) => model,
-            None => model.insert(self.fit_with(&mut rng)?),
+            None => model.insert(self.fit_with(&mut rng, None)?),
         };
         let restarts = self.settings.acquisition().restarts;
         let problem = model_space(model)?;
@@ -421,12 +409,30 @@ impl Optimizer {
     /// Fits the scenario's surrogate to every trial so far, with the stream
     /// of the next trial (the final model of a run uses index = N).
     pub fn fit(&self) -> Result<Model, BoError> {
-        self.fit_with(&mut stream(self.seed, self.trials(), Stream::Suggest))
+        self.fit_with(&mut stream(self.seed, self.trials(), Stream::Suggest), None)
+    }
+
+    /// [`Optimizer::fit`] with a failure part ([`Model::fit_with_failures`]):
+    /// `failed[i]` flags the trial of [`Optimizer::x`]`[i]` (a uBot fall,
+    /// a failure recorded with its penalty), on the same random stream.
+    pub fn fit_with_failures(&self, failed: &[bool]) -> Result<Model, BoError> {
+        if failed.len() != self.x.len() {
+            return Err(BoError::Fit {
+                trials: self.x.len(),
+                source: ModelError::FlagCount {
+                    flags: failed.len(),
+                    trials: self.x.len(),
+                },
+            });
+        }
+        let rng = &mut stream(self.seed, self.trials(), Stream::Suggest);
+        self.fit_with(rng, Some(failed))
     }
 
     /// Fits to the trials with a cost, or to the latest
-    /// [`max_points`](SurrogateSettings::max_points) of them.
-    fn fit_with(&self, rng: &mut ChaCha8Rng) -> Result<Model, BoError> {
+    /// [`max_points`](SurrogateSettings::max_points) of them; with their
+    /// failure flags, a model with a failure part.
+    fn fit_with(&self, rng: &mut ChaCha8Rng, failed: Option<&[bool]>) -> Result<Model, BoError> {
         let surrogate = self.settings.surrogate();
         let start = surrogate
             .max_points
@@ -441,16 +447,30 @@ impl Optimizer {
             ..FitSettings::default()
         };
         let space = self.settings.space();
-        Model::fit(
-            surrogate.kind,
-            space.names(),
-            &space.bounds(),
-            space.linear_constraints(),
-            &self.x[start..],
-            &self.y[start..],
-            &settings,
-            rng,
-        )
+        let (x, y) = (&self.x[start..], &self.y[start..]);
+        match failed {
+            None => Model::fit(
+                surrogate.kind,
+                space.names(),
+                &space.bounds(),
+                space.linear_constraints(),
+                x,
+                y,
+                &settings,
+                rng,
+            ),
+            Some(failed) => Model::fit_with_failures(
+                surrogate.kind,
+                space.names(),
+                &space.bounds(),
+                space.linear_constraints(),
+                x,
+                y,
+                failed.get(start..).unwrap_or_default(),
+                &settings,
+                rng,
+            ),
+        }
         .map_err(|source| BoError::Fit {
             trials: self.y.len() - start,
             source,
@@ -483,68 +503,10 @@ impl Optimizer {
 }
 
 /// The model-space problem: the unit box and the model's constraints there.
-fn model_space(model: &Model) -> Result<Slsqp, OptimError> {
+pub(crate) fn model_space(model: &Model) -> Result<Slsqp, OptimError> {
     let d = model.parameters().len();
     space::problem(
         (vec![0.0; d], vec![1.0; d]),
         model.constraints_in_model_space(),
     )
-}
-
-/// For each κ, the CB-maximizing policy of a fitted model (what `vbo
-/// select` runs), in original units.
-pub fn select<R: Rng + ?Sized>(
-    model: &Model,
-    kappas: &[f64],
-    restarts: usize,
-    rng: &mut R,
-) -> Result<Vec<RiskSelection>, BoError> {
-    select_by(model, SelectionRule::Cb, kappas, restarts, rng)
-}
-
-/// For each κ, the policy of a fitted model maximizing `rule` (`vbo select
-/// --ignorance` runs the risk bound), in original units.
-pub fn select_by<R: Rng + ?Sized>(
-    model: &Model,
-    rule: SelectionRule,
-    kappas: &[f64],
-    restarts: usize,
-    rng: &mut R,
-) -> Result<Vec<RiskSelection>, BoError> {
-    let chosen = acquisition::select_by(
-        model.surrogate(),
-        &model_space(model)?,
-        rule,
-        kappas,
-        restarts,
-        rng,
-    )?;
-    Ok(chosen
-        .into_iter()
-        .map(|s| {
-            let theta: Vec<f64> = model
-                .from_model_space(&s.z)
-                .into_iter()
-                .zip(model.bounds())
-                .map(|(t, (lo, hi))| t.clamp(*lo, *hi))
-                .collect();
-            let p = model.predict(&theta);
-            // The two stds in original units: V[Ĵ*] scales by std_y², so
-            // each std by std_y (model.json's output transform).
-            let (noise_std, latent_std) = Spread::of(&crate::surrogate::Prediction {
-                latent_mean: p.latent_mean,
-                latent_var: p.latent_var,
-                noise_log_mean: p.noise_log_mean,
-                noise_log_var: p.noise_log_var,
-            });
-            RiskSelection {
-                kappa: s.kappa,
-                theta,
-                mean: p.mean,
-                std: p.std,
-                noise_std,
-                latent_std,
-            }
-        })
-        .collect())
 }

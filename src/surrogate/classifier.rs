@@ -10,8 +10,8 @@
 //! evidence `log q(y | X)` plus log-normal hyperpriors ([`priors`]) with
 //! SLSQP from random restarts, as the cost models are fitted.
 //!
-//! Not yet part of a surrogate: the mixture of this probability with a
-//! VHGP of the costs that did not fail is the next step of issue #17.
+//! [`crate::surrogate::mixture`] combines this probability with a cost
+//! model of the trials that did not fail.
 
 use gauss_quad::legendre::GaussLegendre;
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
@@ -69,6 +69,7 @@ pub fn priors() -> (LogNormal, LogNormal) {
 }
 
 /// The Laplace approximation at fixed hyperparameters.
+#[derive(Debug, Clone)]
 struct Laplace {
     /// `∇ log p(y | f̂) = t − π̂`, whose dot with `k*` is the latent mean.
     gradient: DVector<f64>,
@@ -198,6 +199,7 @@ impl Laplace {
 }
 
 /// A fitted GP classifier of failures.
+#[derive(Debug, Clone)]
 pub struct Classifier {
     x: Vec<Vec<f64>>,
     kernel: SquaredExponential,
@@ -332,9 +334,46 @@ impl Classifier {
     /// (see [`NODES`] for the quadrature); `σ(m)` where `s = 0`.
     pub fn probability(&self, z: &[f64]) -> f64 {
         let (mean, var) = self.latent(z);
-        let sd = var.sqrt();
+        self.predictive(mean, var.sqrt())[0]
+    }
+
+    /// [`Classifier::probability`] and its gradient in `z`: `∂p/∂m =
+    /// ∫ σ'(f) N df` and `∂p/∂s = ∫ σ'(f) (f − m)/s N df` on the same
+    /// panels, with `∂m/∂z = ∂k*ᵀ/∂z (t − π̂)` and `∂s²/∂z = −2 uᵀ ∂k*/∂z`,
+    /// `u = W^½ L⁻ᵀ v`.
+    pub fn probability_with_gradient(&self, z: &[f64]) -> (f64, Vec<f64>) {
+        let (k, dk) = self.kernel.cross_with_gradient(&self.x, z);
+        let mean = k.dot(&self.laplace.gradient);
+        let l = self.laplace.chol.l();
+        let scaled = self.laplace.w_sqrt.component_mul(&k);
+        let Some(v) = l.solve_lower_triangular(&scaled) else {
+            return (f64::NAN, vec![f64::NAN; z.len()]);
+        };
+        let var = self.kernel.variance() - v.norm_squared();
+        let sd = var.max(0.0).sqrt();
+        let [p, dp_dm, dp_ds] = self.predictive(mean, sd);
+        let dm = dk.tr_mul(&self.laplace.gradient);
+        let ds = if var > 0.0 {
+            let u = l
+                .tr_solve_lower_triangular(&v)
+                .map(|u| u.component_mul(&self.laplace.w_sqrt));
+            match u {
+                Some(u) => dk.tr_mul(&u) * (-1.0 / sd),
+                None => return (f64::NAN, vec![f64::NAN; z.len()]),
+            }
+        } else {
+            DVector::zeros(z.len())
+        };
+        let gradient = (dm * dp_dm + ds * dp_ds).as_slice().to_vec();
+        (p, gradient)
+    }
+
+    /// `[p, ∂p/∂m, ∂p/∂s]` for the latent `N(m, s²)`: composite
+    /// Gauss-Legendre panels over `m ± 10 s`, no wider than `min(s, 1)`.
+    fn predictive(&self, mean: f64, sd: f64) -> [f64; 3] {
         if sd.is_nan() || sd == 0.0 {
-            return sigmoid(mean);
+            let p = sigmoid(mean);
+            return [p, p * (1.0 - p), 0.0];
         }
         let panels = (20.0 * sd / sd.min(1.0)).ceil() as usize;
         let width = 20.0 * sd / panels as f64;
@@ -342,12 +381,21 @@ impl Classifier {
             let u = (f - mean) / sd;
             (-0.5 * u * u).exp() / (sd * (2.0 * std::f64::consts::PI).sqrt())
         };
-        (0..panels)
-            .map(|i| {
-                let a = mean - 10.0 * sd + width * i as f64;
-                self.rule
-                    .integrate(a, a + width, |f| sigmoid(f) * density(f))
-            })
-            .sum()
+        let mut out = [0.0; 3];
+        for i in 0..panels {
+            let a = mean - 10.0 * sd + width * i as f64;
+            out[0] += self
+                .rule
+                .integrate(a, a + width, |f| sigmoid(f) * density(f));
+            out[1] += self.rule.integrate(a, a + width, |f| {
+                let s = sigmoid(f);
+                s * (1.0 - s) * density(f)
+            });
+            out[2] += self.rule.integrate(a, a + width, |f| {
+                let s = sigmoid(f);
+                s * (1.0 - s) * (f - mean) / sd * density(f)
+            });
+        }
+        out
     }
 }

@@ -12,6 +12,7 @@ pub mod fit;
 pub mod gp;
 pub mod kernel;
 mod linalg;
+pub mod mixture;
 pub mod model;
 pub mod prior;
 pub mod vhgp;

@@ -51,7 +51,23 @@ struct ModelFile {
     bound: f64,
     /// F̂ of eq. 18.
     bound_with_priors: f64,
+    /// The failure part ([`super::Failures`]); absent for a model fitted
+    /// without failure flags, so such files are as before.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    failures: Option<FailuresFile>,
     version: String,
+}
+
+/// `model.json`'s `failures`: the failed trials in original units and the
+/// classifier's kernel (natural values in model space).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FailuresFile {
+    x: Vec<Vec<f64>>,
+    y: Vec<f64>,
+    kernel: KernelFile,
+    /// The classifier's Laplace evidence plus its hyperpriors, as fitted.
+    evidence_with_priors: f64,
 }
 
 impl Model {
@@ -100,6 +116,12 @@ impl Model {
             priors,
             bound,
             bound_with_priors,
+            failures: self.failures.as_ref().map(|f| FailuresFile {
+                x: f.x().to_vec(),
+                y: f.y().to_vec(),
+                kernel: KernelFile::from(f.classifier().kernel()),
+                evidence_with_priors: f.classifier().evidence_with_priors(),
+            }),
             version: crate::build_info::VBO.to_owned(),
         };
         let mut text = serde_json::to_string_pretty(&file).map_err(ModelError::Serialize)?;
@@ -210,7 +232,7 @@ impl Model {
                 "these hyperparameters give a non-finite bound ({bound}, {with_priors} with the priors)"
             )));
         }
-        Ok(Model {
+        let model = Model {
             parameters: file.parameters,
             bounds: file.bounds,
             constraints: file.constraints,
@@ -219,7 +241,17 @@ impl Model {
             input: file.input_transform,
             output: o,
             fitted,
-        })
+            failures: None,
+        };
+        match file.failures {
+            None => Ok(model),
+            Some(f) => {
+                let k = kernel(&f.kernel, "failures.kernel")?;
+                let mut log = vec![k.variance().ln()];
+                log.extend(k.lengthscales().iter().map(|l| l.ln()));
+                model.with_failures(f.x, f.y, &log)
+            }
+        }
     }
 }
 

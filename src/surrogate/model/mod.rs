@@ -14,7 +14,10 @@
 //! units, both transforms, the model-space hyperparameters, Λ, the jitter,
 //! the priors, F and F̂, and the version.
 
+mod failures;
 mod file;
+
+pub use failures::Failures;
 
 use std::path::PathBuf;
 
@@ -22,6 +25,7 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::surrogate::believer::{Believer, Latent};
+use crate::surrogate::classifier::ClassifierError;
 use crate::surrogate::fit::{self, DataError, FitSettings, MAX_JITTER};
 use crate::surrogate::gp::{Gp, GpError};
 use crate::surrogate::kernel::SquaredExponential;
@@ -150,6 +154,12 @@ pub enum ModelError {
     Vhgp(#[from] VhgpError),
     #[error("GP: {0}")]
     Gp(#[from] GpError),
+    #[error("the classifier of failures: {0}")]
+    Classifier(#[from] ClassifierError),
+    #[error("{flags} failure flags for {trials} trials")]
+    FlagCount { flags: usize, trials: usize },
+    #[error("{ok} trials did not fail and {failed} did: the cost model needs at least 2 that did not fail")]
+    TooFewSuccesses { ok: usize, failed: usize },
     #[error("cannot read or write {path}")]
     Io {
         path: PathBuf,
@@ -188,6 +198,9 @@ pub struct Model {
     input: InputTransform,
     output: OutputTransform,
     fitted: Fitted,
+    /// The failed trials and the classifier of failures, for a model fitted
+    /// with failure flags ([`Model::fit_with_failures`]).
+    failures: Option<Failures>,
 }
 
 impl Model {
@@ -227,6 +240,7 @@ impl Model {
             input,
             output,
             fitted,
+            failures: None,
         })
     }
 

@@ -1,0 +1,514 @@
+//! Falls modelled as falls (`surrogate::mixture`, `acquisition::mixture`,
+//! `Model::fit_with_failures`): the mixture's mean, variance and expected
+//! improvement against a brute-force integral of its density; the
+//! moments' gradients against central differences; the risk-sensitive
+//! selection against a dense grid of the same model and against the
+//! known failure region; `model.json` round trips; bad input refused.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use vbo::acquisition::mixture::{mixture_moments, select_mixture_cb};
+use vbo::acquisition::HermiteRule;
+use vbo::optim::Slsqp;
+use vbo::surrogate::fit::FitSettings;
+use vbo::surrogate::mixture::{FailureCost, MixturePrediction};
+use vbo::surrogate::model::{Model, ModelError, OriginalPrediction, SurrogateKind};
+
+const SQRT_2PI: f64 = 2.506_628_274_631_000_7;
+
+fn normal(x: f64, mean: f64, var: f64) -> f64 {
+    (-0.5 * (x - mean) * (x - mean) / var).exp() / (var.sqrt() * SQRT_2PI)
+}
+
+/// Composite Simpson of `f` over `[lo, hi]` in `n` (even) panels.
+fn simpson(lo: f64, hi: f64, n: usize, f: impl Fn(f64) -> f64) -> f64 {
+    let h = (hi - lo) / n as f64;
+    let inner: f64 = (1..n)
+        .map(|i| f(lo + h * i as f64) * if i % 2 == 1 { 4.0 } else { 2.0 })
+        .sum();
+    (f(lo) + inner + f(hi)) * h / 3.0
+}
+
+/// `[∫ J q, ∫ J² q, ∫ max(best − J, 0) q]` for `q = N(mean, var)`, the
+/// improvement integrated up to its kink only.
+fn gaussian_integrals(mean: f64, var: f64, best: f64) -> [f64; 3] {
+    let (lo, hi) = (mean - 14.0 * var.sqrt(), mean + 14.0 * var.sqrt());
+    let n = 2000;
+    let first = simpson(lo, hi, n, |j| j * normal(j, mean, var));
+    let second = simpson(lo, hi, n, |j| j * j * normal(j, mean, var));
+    let gain = if best > lo {
+        simpson(lo, best.min(hi), n, |j| (best - j) * normal(j, mean, var))
+    } else {
+        0.0
+    };
+    [first, second, gain]
+}
+
+/// The same integrals for the cost model's predictive, `J | g ~ N(a, c² +
+/// e^g)`, `g ~ N(μ*, σ*²)`: Simpson over `g` of Simpson over `J`.
+fn ok_integrals(p: &OriginalPrediction, best: f64) -> [f64; 3] {
+    let sd = p.noise_log_var.sqrt();
+    let (lo, hi) = (p.noise_log_mean - 12.0 * sd, p.noise_log_mean + 12.0 * sd);
+    let mut out = [0.0; 3];
+    for (k, slot) in out.iter_mut().enumerate() {
+        *slot = simpson(lo, hi, 600, |g| {
+            let inner = gaussian_integrals(p.latent_mean, p.latent_var + g.exp(), best);
+            inner[k] * normal(g, p.noise_log_mean, p.noise_log_var)
+        });
+    }
+    out
+}
+
+#[test]
+fn the_moments_and_improvement_match_a_brute_force_integral() {
+    let cases: [[f64; 8]; 4] = [
+        // (p, a*, c*², μ*, σ*², μ_fail, v_fail, J_best)
+        [0.3, 0.6, 0.01, -4.0, 0.5, 5.2, 0.09, 0.5],
+        [0.02, 1.1, 0.2, -1.0, 1.5, 3.0, 0.25, 0.4],
+        [0.85, -0.4, 0.003, -6.0, 0.2, 2.0, 0.01, 1.0],
+        [0.5, 0.0, 0.5, 0.5, 2.0, 0.2, 0.4, -1.5],
+    ];
+    let rule = HermiteRule::new(80).expect("a rule");
+    let mut worst = 0.0_f64;
+    for [p, a, c2, mu, s2, mf, vf, best] in cases {
+        let ok = OriginalPrediction {
+            mean: a,
+            var: c2 + (mu + 0.5 * s2).exp(),
+            std: (c2 + (mu + 0.5 * s2).exp()).sqrt(),
+            latent_mean: a,
+            latent_var: c2,
+            noise_log_mean: mu,
+            noise_log_var: s2,
+        };
+        let m = MixturePrediction {
+            fail_probability: p,
+            ok,
+            failure: FailureCost { mean: mf, var: vf },
+        };
+        let okq = ok_integrals(&ok, best);
+        let failq = gaussian_integrals(mf, vf, best);
+        let mix = |k: usize| p * failq[k] + (1.0 - p) * okq[k];
+        let mean = mix(0);
+        let var = mix(1) - mean * mean;
+        let ei = mix(2);
+        let errors = [
+            (m.mean() - mean).abs() / mean.abs().max(1.0),
+            (m.variance() - var).abs() / var,
+            (m.expected_improvement(best, &rule) - ei).abs() / ei,
+        ];
+        for (what, e) in ["mean", "variance", "EI"].iter().zip(errors) {
+            worst = worst.max(e);
+            assert!(e <= 1e-6, "case {p} {a}: {what} off by {e:.2e} relative");
+        }
+        assert!((m.std() - var.sqrt()).abs() <= 1e-6 * var.sqrt());
+    }
+    println!("worst relative difference from the brute-force integrals: {worst:.2e}");
+}
+
+/// The true failure probability of the synthetic robot: falls beyond
+/// θ ≈ 0.55, where trials that do not fall are cheaper.
+fn fall_rate(theta: f64) -> f64 {
+    1.0 / (1.0 + (-12.0 * (theta - 0.55)).exp())
+}
+
+/// 40 trials of the synthetic robot: a fall costs 3 (± 0.1), a recovery
+/// 1.2 − θ (± 0.05).
+fn trials(seed: u64) -> (Vec<Vec<f64>>, Vec<f64>, Vec<bool>) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut x = Vec::new();
+    let mut y = Vec::new();
+    let mut failed = Vec::new();
+    for _ in 0..40 {
+        let t: f64 = rng.gen();
+        let fell = rng.gen::<f64>() < fall_rate(t);
+        let noise = (rng.gen::<f64>() - 0.5) * if fell { 0.35 } else { 0.17 };
+        x.push(vec![t]);
+        y.push(if fell { 3.0 } else { 1.2 - t } + noise);
+        failed.push(fell);
+    }
+    (x, y, failed)
+}
+
+fn fitted(seed: u64) -> Model {
+    let (x, y, failed) = trials(seed);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed + 100);
+    Model::fit_with_failures(
+        SurrogateKind::Vhgp,
+        vec!["theta".to_owned()],
+        &[(0.0, 1.0)],
+        Vec::new(),
+        &x,
+        &y,
+        &failed,
+        &FitSettings::default(),
+        &mut rng,
+    )
+    .expect("the mixture fits")
+}
+
+#[test]
+fn the_moment_gradients_match_central_differences() {
+    let model = fitted(1);
+    let failures = model.failures().expect("a failure part");
+    let mut worst = 0.0_f64;
+    for z in [0.05, 0.3, 0.5, 0.62, 0.9] {
+        let (_, _, d_mean, d_var) = mixture_moments(&model, failures, &[z]).expect("finite");
+        let h = 1e-6;
+        let at = |delta: f64| {
+            let (m, v, _, _) = mixture_moments(&model, failures, &[z + delta]).expect("finite");
+            (m, v)
+        };
+        let (up, down) = (at(h), at(-h));
+        let fd = [(up.0 - down.0) / (2.0 * h), (up.1 - down.1) / (2.0 * h)];
+        for (got, fd) in [d_mean[0], d_var[0]].into_iter().zip(fd) {
+            let error = (got - fd).abs() / fd.abs().max(1e-2);
+            worst = worst.max(error);
+            assert!(error <= 1e-5, "z {z}: {got} vs {fd}");
+        }
+        // The moments are the model's own mixture prediction.
+        let m = model.predict_mixture(&[z]).expect("a mixture");
+        let (mean, var, _, _) = mixture_moments(&model, failures, &[z]).expect("finite");
+        assert!((m.mean() - mean).abs() <= 1e-12 * (1.0 + mean.abs()));
+        assert!((m.variance() - var).abs() <= 1e-12 * (1.0 + var));
+    }
+    println!("worst relative gradient error: {worst:.2e}");
+}
+
+#[test]
+fn the_risk_averse_selection_avoids_falls_and_each_maximizes_its_cb() {
+    let model = fitted(1);
+    let failures = model.failures().expect("a failure part");
+    println!(
+        "{} trials did not fail, {} did; failure cost {:?}",
+        model.x().len(),
+        failures.x().len(),
+        failures.cost()
+    );
+    let problem = Slsqp::new(vec![0.0], vec![1.0]).expect("a box");
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let chosen =
+        select_mixture_cb(&model, failures, &problem, &[2.0, -2.0], 25, &mut rng).expect("selects");
+    for s in &chosen {
+        let grid_best = (0..=2000)
+            .map(|i| {
+                let m = model
+                    .predict_mixture(&[i as f64 / 2000.0])
+                    .expect("a mixture");
+                -(m.mean() + s.kappa * m.std())
+            })
+            .fold(f64::NEG_INFINITY, f64::max);
+        println!(
+            "κ = {}: θ = {:.4}, p = {:.3} (true {:.3}), mean {:.3}, std {:.3}, CB {:.5} (grid {:.5})",
+            s.kappa,
+            s.z[0],
+            s.prediction.fail_probability,
+            fall_rate(s.z[0]),
+            s.prediction.mean(),
+            s.prediction.std(),
+            s.score,
+            grid_best
+        );
+        assert!(
+            s.score >= grid_best - 1e-9,
+            "κ = {}: below the grid's best",
+            s.kappa
+        );
+    }
+    let (averse, seeking) = (&chosen[0], &chosen[1]);
+    assert!(averse.prediction.fail_probability < 0.1);
+    assert!(seeking.prediction.fail_probability > 0.2);
+    assert!(fall_rate(averse.z[0]) < fall_rate(seeking.z[0]));
+    assert!(seeking.prediction.mean() > averse.prediction.mean());
+}
+
+#[test]
+fn model_json_keeps_the_failure_part() {
+    let model = fitted(2);
+    let text = model.to_json().expect("serializes");
+    assert!(text.contains("\"failures\""));
+    let back = Model::from_json(&text).expect("reads back");
+    assert_eq!(back.to_json().expect("serializes"), text);
+    for z in [0.0, 0.37, 0.81, 1.0] {
+        assert_eq!(back.predict_mixture(&[z]), model.predict_mixture(&[z]));
+    }
+    let f = back.failures().expect("a failure part");
+    assert_eq!(f.x().len() + back.x().len(), 40);
+    // Without flags, the file has no failure part.
+    let (x, y, _) = trials(2);
+    let plain = Model::fit_with_failures(
+        SurrogateKind::Gp,
+        vec!["theta".to_owned()],
+        &[(0.0, 1.0)],
+        Vec::new(),
+        &x,
+        &y,
+        &[false; 40],
+        &FitSettings::default(),
+        &mut ChaCha8Rng::seed_from_u64(3),
+    )
+    .expect("fits");
+    assert!(plain.failures().is_none());
+    assert!(!plain
+        .to_json()
+        .expect("serializes")
+        .contains("\"failures\""));
+}
+
+#[test]
+fn bad_flags_are_refused() {
+    let (x, y, failed) = trials(3);
+    let fit = |failed: &[bool]| {
+        Model::fit_with_failures(
+            SurrogateKind::Vhgp,
+            vec!["theta".to_owned()],
+            &[(0.0, 1.0)],
+            Vec::new(),
+            &x,
+            &y,
+            failed,
+            &FitSettings::default(),
+            &mut ChaCha8Rng::seed_from_u64(4),
+        )
+    };
+    assert!(matches!(
+        fit(&failed[1..]),
+        Err(ModelError::FlagCount {
+            flags: 39,
+            trials: 40
+        })
+    ));
+    let mut almost_all = vec![true; 40];
+    almost_all[0] = false;
+    assert!(matches!(
+        fit(&almost_all),
+        Err(ModelError::TooFewSuccesses { ok: 1, failed: 39 })
+    ));
+    let text = fitted(3).to_json().expect("serializes");
+    let broken = text.replacen(
+        "\"kernel\": {\n      \"variance\": ",
+        "\"kernel\": {\n      \"variance\": -",
+        1,
+    );
+    assert_ne!(broken, text);
+    assert!(matches!(
+        Model::from_json(&broken),
+        Err(ModelError::Inconsistent(_))
+    ));
+}
+
+fn vbo(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_vbo"))
+        .args(args)
+        .output()
+        .expect("runs vbo")
+}
+
+/// The rows of a CSV as fields (header first).
+fn rows(text: &str) -> Vec<Vec<String>> {
+    text.lines()
+        .map(|l| l.split(',').map(str::to_owned).collect())
+        .collect()
+}
+
+#[test]
+fn fit_predict_and_select_from_the_command_line() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let data = dir.path().join("trials.csv");
+    let model = dir.path().join("model.json");
+    let at = dir.path().join("at.csv");
+    let (x, y, failed) = trials(1);
+    let mut csv = String::from("iteration,theta,cost,failed\n");
+    for (i, ((x, y), f)) in x.iter().zip(&y).zip(&failed).enumerate() {
+        csv.push_str(&format!("{i},{},{y},{f}\n", x[0]));
+    }
+    std::fs::write(&data, &csv).expect("writes");
+    std::fs::write(&at, "theta\n0.1\n0.5\n0.9\n").expect("writes");
+    let path = |p: &std::path::Path| p.to_str().expect("utf-8").to_owned();
+    let fit = vbo(&[
+        "fit",
+        "--data",
+        &path(&data),
+        "--params",
+        "theta",
+        "--bounds",
+        "0:1",
+        "--failed-column",
+        "failed",
+        "--out",
+        &path(&model),
+    ]);
+    let log = String::from_utf8_lossy(&fit.stderr);
+    assert!(fit.status.success(), "{log}");
+    assert!(log.contains("failures: 17 of 40 trials failed"), "{log}");
+
+    let saved = Model::load(&model).expect("loads");
+    let predict = vbo(&["predict", "--model", &path(&model), "--at", &path(&at)]);
+    assert!(predict.status.success());
+    let table = rows(&String::from_utf8_lossy(&predict.stdout));
+    let header = &table[0];
+    let column = |name: &str| header.iter().position(|h| h == name).expect(name);
+    let (p, mean, std) = (
+        column("fail_probability"),
+        column("mixture_mean"),
+        column("mixture_std"),
+    );
+    assert_eq!(table.len(), 4);
+    for row in &table[1..] {
+        let theta: f64 = row[0].parse().expect("a number");
+        let m = saved.predict_mixture(&[theta]).expect("a mixture");
+        let field = |i: usize| row[i].parse::<f64>().expect("a number");
+        assert_eq!(field(p), m.fail_probability);
+        assert_eq!(field(mean), m.mean());
+        assert_eq!(field(std), m.std());
+        assert_eq!(field(column("mean")), m.ok.mean);
+    }
+
+    let select = vbo(&["select", "--model", &path(&model), "--kappa", "2,-2"]);
+    assert!(
+        select.status.success(),
+        "{}",
+        String::from_utf8_lossy(&select.stderr)
+    );
+    let table = rows(&String::from_utf8_lossy(&select.stdout));
+    let p = table[0]
+        .iter()
+        .position(|h| h == "fail_probability")
+        .expect("the column");
+    let prob = |r: usize| table[r][p].parse::<f64>().expect("a number");
+    assert!(prob(1) < 0.1 && prob(2) > 0.2, "{table:?}");
+    let ignorance = vbo(&[
+        "select",
+        "--model",
+        &path(&model),
+        "--kappa",
+        "2",
+        "--ignorance",
+        "1",
+    ]);
+    assert!(!ignorance.status.success());
+    assert!(String::from_utf8_lossy(&ignorance.stderr).contains("failure mixture"));
+
+    std::fs::write(&data, csv.replacen(",false\n", ",maybe\n", 1)).expect("writes");
+    let bad = vbo(&[
+        "fit",
+        "--data",
+        &path(&data),
+        "--params",
+        "theta",
+        "--failed-column",
+        "failed",
+        "--out",
+        &path(&model),
+    ]);
+    let message = String::from_utf8_lossy(&bad.stderr);
+    assert!(!bad.status.success());
+    assert!(
+        message.contains("column \"failed\"")
+            && message.contains("\"maybe\" is not a failure flag"),
+        "{message}"
+    );
+}
+
+/// A hand-run robot whose falls are recorded with the scenario's penalty.
+const HAND_RUN: &str = r#"
+name = "falls-by-hand"
+
+[objective]
+kind = "external"
+
+[[parameters]]
+name = "theta"
+low = 0.0
+high = 1.0
+
+[surrogate]
+kind = "vhgp"
+restarts = 10
+
+[[phases]]
+kind = "random"
+count = 40
+
+[acquisition]
+restarts = 25
+
+[failures]
+policy = "penalty"
+penalty = 3.0
+"#;
+
+#[test]
+fn select_from_a_hand_kept_journal_models_the_penalized_failures_as_falls() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let scenario = dir.path().join("falls.toml");
+    let data = dir.path().join("trials.csv");
+    std::fs::write(&scenario, HAND_RUN).expect("writes");
+    let path = |p: &std::path::Path| p.to_str().expect("utf-8").to_owned();
+    let (x, y, failed) = trials(1);
+    for ((x, y), fell) in x.iter().zip(&y).zip(&failed) {
+        let at = format!("{}", x[0]);
+        let cost = format!("{y}");
+        let mut args = vec![
+            "observe",
+            "--scenario",
+            &path(&scenario),
+            "--data",
+            &path(&data),
+        ]
+        .into_iter()
+        .map(str::to_owned)
+        .collect::<Vec<_>>();
+        args.extend(["--at".to_owned(), at]);
+        if *fell {
+            args.extend(["--failed".to_owned(), "fell".to_owned()]);
+        } else {
+            args.extend(["--cost".to_owned(), cost]);
+        }
+        let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+        let o = vbo(&refs);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let select = |extra: &[&str]| {
+        let mut args = vec![
+            "select".to_owned(),
+            "--scenario".to_owned(),
+            path(&scenario),
+            "--data".to_owned(),
+            path(&data),
+            "--kappa".to_owned(),
+            "2,-2".to_owned(),
+        ];
+        args.extend(extra.iter().map(|s| (*s).to_owned()));
+        let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+        let o = vbo(&refs);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        rows(&String::from_utf8_lossy(&o.stdout))
+    };
+    let model_out = dir.path().join("model.json");
+    let mixture = select(&[
+        "--failed-column",
+        "failure",
+        "--model-out",
+        &path(&model_out),
+    ]);
+    let p = mixture[0]
+        .iter()
+        .position(|h| h == "fail_probability")
+        .expect("the column");
+    let prob = |r: usize| mixture[r][p].parse::<f64>().expect("a number");
+    assert!(prob(1) < 0.1 && prob(2) > 0.2, "{mixture:?}");
+    // The penalty is the only failure cost, so the failure part has no
+    // spread of its own; without the flags the penalty is just a cost.
+    let saved = Model::load(&model_out).expect("loads");
+    let failures = saved.failures().expect("a failure part");
+    assert_eq!(failures.x().len(), failed.iter().filter(|&&f| f).count());
+    assert_eq!(
+        failures.cost(),
+        FailureCost {
+            mean: 3.0,
+            var: 0.0
+        }
+    );
+    let plain = select(&[]);
+    assert!(!plain[0].iter().any(|h| h == "fail_probability"));
+}
