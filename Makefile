@@ -188,6 +188,15 @@ $(R)/fig3-risk/done: scenarios/fig3-pendulum-risk.toml $(VBO)
 	done
 	touch $@
 
+# Fig. 6's runs, seeds 1..RISK_SEEDS (REPRODUCTION.md's failure-mixture
+# table re-selects on each journal and runs every selection 20 times).
+$(R)/fig6-seeds/done: scenarios/fig6-ubot.toml $(VBO)
+	rm -rf $(@D)
+	for s in $$(seq 1 $(RISK_SEEDS)); do \
+	    $(VBO) run $< --seed $$s --out $(@D)/seed$$s || exit 1; \
+	done
+	touch $@
+
 # The method comparison (STUDY.md's tables): VBO, BO and random search on
 # seeds 1-20. The pendulum's vbo runs are also scored by the risk bound at
 # the default λ = 1 (issue #20; chosen on the other scenarios, not here),
@@ -236,7 +245,7 @@ STUDIES := $(R)/study-main/summary.md $(R)/study-synthetic/summary.md $(R)/study
     $(R)/study-hartmann-w4/summary.md $(R)/study-plus/summary.md $(R)/study-plus-heldout/summary.md \
     $(R)/study-plus-pendulum/summary.md $(R)/study-plus-pendulum-heldout/summary.md
 DOCS_INPUTS := $(R)/study-risk-tune/summary.md $(R)/study-risk-heldout/summary.md $(R)/fig3-risk/done \
-    $(STUDIES) $(R)/fig2/grid.csv $(R)/fig4/fig4.png $(R)/fig6/grid.csv
+    $(STUDIES) $(R)/fig2/grid.csv $(R)/fig4/fig4.png $(R)/fig6/grid.csv $(R)/fig6-seeds/done
 
 define docs_tables
 	$(DOCS) $(1) STUDY.md risk-tune rules $(R)/study-risk-tune/summary.md
@@ -258,6 +267,7 @@ define docs_tables
 	$(DOCS) $(1) REPRODUCTION.md fig4-selections fig4 $(R)/fig4/fig4-episodes.csv
 	$(DOCS) $(1) REPRODUCTION.md fig3 pendulum $(VBO) $(R)/fig3-risk $(RISK_SEEDS)
 	$(DOCS) $(1) REPRODUCTION.md landscape landscape $(R)/fig6/grid.csv
+	$(DOCS) $(1) REPRODUCTION.md ubot-mixture mixture $(VBO) $(R)/fig6-seeds $(RISK_SEEDS)
 endef
 
 docs-numbers: $(DOCS_INPUTS)

@@ -22,6 +22,8 @@ commands:
                                  (`vbo study --workers W`), paired by seed
     landscape GRID.csv           the uBot grid's facts (REPRODUCTION.md)
     plus SUMMARY.md...           vbo-plus's κ = 1.5 verdict (issue #17)
+    mixture VBO RUNS SEEDS       Fig. 6's selections by eq. 19 and by the
+                                 failure mixture (runs vbo select, vbo eval)
 
 The fast tables are tests/docs_numbers.rs's (run by `cargo test`).
 Python 3 standard library only.
@@ -496,6 +498,58 @@ def landscape(path):
     return "\n".join(out) + "\n"
 
 
+def mixture(vbo, runs, seeds):
+    """Seeds 1..SEEDS of scenarios/fig6-ubot.toml (RUNS/seedS): each run's
+    own selections (eq. 19 on the VHGP) against `vbo select --scenario
+    --failed-column failed` on the same journal and seed (eq. 19 on the
+    failure mixture), every selection run 20 times (`vbo eval --seed 1`)."""
+    scenario = "scenarios/fig6-ubot.toml"
+    kappas = ["2", "0", "-1.5", "-2"]
+    names = ("theta_left", "theta_right", "theta_lateral")
+    falls = {}
+    predicted = {}
+    for seed in range(1, int(seeds) + 1):
+        d = f"{runs}/seed{seed}"
+        mix = subprocess.run(
+            [vbo, "select", "--scenario", scenario, "--data", f"{d}/evaluations.csv", "--seed", str(seed),
+             "--failed-column", "failed", "--kappa", ",".join(kappas)],
+            capture_output=True, text=True, check=True,
+        ).stdout
+        for method, picks in [("vbo", list(csv.DictReader(open(f"{d}/selections.csv")))),
+                              ("mixture", list(csv.DictReader(io.StringIO(mix))))]:
+            for pick in picks:
+                trials = episodes(vbo, scenario, [float(pick[n]) for n in names], 20)
+                key = (seed, method, f"{float(pick['kappa']):g}")
+                falls[key] = sum(t["failed"] == "true" for t in trials)
+                if method == "mixture":
+                    predicted[key] = float(pick["fail_probability"])
+    n = int(seeds)
+    out = [
+        f"Falls in 20 trials (`vbo eval --repeat 20 --seed 1`) of each selection, seeds 1-{n}: eq. 19 on the run's VHGP / on the failure mixture (in brackets, the mixture's predicted fall probability).",
+        "",
+        "| seed | " + " | ".join(f"κ = {k.replace('-', '−')}" for k in kappas) + " |",
+        "|---" * (len(kappas) + 1) + "|",
+    ]
+    for seed in range(1, n + 1):
+        cells = [f"{falls[(seed, 'vbo', k)]} / {falls[(seed, 'mixture', k)]} ({predicted[(seed, 'mixture', k)]:.2f})" for k in kappas]
+        out.append(f"| {seed} | " + " | ".join(cells) + " |")
+    out.append("")
+    fmt = lambda m: f"{m[0]:.1f} [{m[1]:.1f}, {m[2]:.1f}]"
+    for k in kappas:
+        v = [falls[(s, "vbo", k)] for s in range(1, n + 1)]
+        m = [falls[(s, "mixture", k)] for s in range(1, n + 1)]
+        p = statistics.mean(predicted[(s, "mixture", k)] for s in range(1, n + 1))
+        d = [b - a for a, b in zip(v, m)]
+        out.append(
+            f"- κ = {k.replace('-', '−')}: falls per 200, VHGP {sum(v)}, mixture {sum(m)} (predicted {200 * p:.0f}); "
+            f"mixture − VHGP per seed {fmt(bootstrap(d))} (95% bootstrap), fewer on {sum(x < 0 for x in d)}, more on {sum(x > 0 for x in d)}."
+        )
+    for method in ("vbo", "mixture"):
+        more = sum(falls[(s, method, "-2")] > falls[(s, method, "2")] for s in range(1, n + 1))
+        out.append(f"- {'VHGP' if method == 'vbo' else 'Mixture'}: κ = −2 falls more often than κ = 2 on {more} of {n} seeds.")
+    return "\n".join(out) + "\n"
+
+
 def block(text, name):
     start = text.index(f"{OPEN}{name} -->\n") + len(f"{OPEN}{name} -->\n")
     end = text.index(CLOSE, start)
@@ -504,7 +558,7 @@ def block(text, name):
 
 def main(argv):
     mode, doc, name, command, *args = argv
-    commands = {"rules": rules, "study": study, "verdict": verdict, "fig1": fig1, "grid": grid, "fig4": fig4, "pendulum": pendulum, "workers": workers, "landscape": landscape, "plus": plus}
+    commands = {"rules": rules, "study": study, "verdict": verdict, "fig1": fig1, "grid": grid, "fig4": fig4, "pendulum": pendulum, "workers": workers, "landscape": landscape, "plus": plus, "mixture": mixture}
     table = commands[command](*args)
     text = open(doc, encoding="utf-8").read()
     start, end = block(text, name)
