@@ -512,3 +512,50 @@ fn select_from_a_hand_kept_journal_models_the_penalized_failures_as_falls() {
     let plain = select(&[]);
     assert!(!plain[0].iter().any(|h| h == "fail_probability"));
 }
+
+#[test]
+fn the_mixture_ei_is_the_predictives_its_gradient_checks_and_its_maximizer_beats_a_grid() {
+    use vbo::acquisition::mixture::MixtureImprovement;
+    let model = fitted(1);
+    let failures = model.failures().expect("a failure part");
+    let ei = MixtureImprovement::new(&model, failures, 0.1, 80).expect("prepares");
+    let rule = HermiteRule::new(80).expect("a rule");
+    let mut g = [0.0];
+    let mut worst = 0.0_f64;
+    for z in [0.02, 0.25, 0.5, 0.58, 0.8, 0.97] {
+        let ln = ei.ln_ei(&[z], &mut g);
+        // The value is the predictive's EI over the same bar (checked
+        // against a brute-force integral above).
+        let direct = model
+            .predict_mixture(&[z])
+            .expect("a mixture")
+            .expected_improvement(ei.bar(), &rule);
+        assert!(
+            (ln.exp() - direct).abs() <= 1e-12 * direct,
+            "z {z}: {} vs {direct}",
+            ln.exp()
+        );
+        let h = 1e-6;
+        let mut scratch = [0.0];
+        let fd = (ei.ln_ei(&[z + h], &mut scratch) - ei.ln_ei(&[z - h], &mut scratch)) / (2.0 * h);
+        let error = (g[0] - fd).abs() / fd.abs().max(1e-2);
+        worst = worst.max(error);
+        assert!(error <= 1e-5, "z {z}: ∂ ln EI {} vs {fd}", g[0]);
+    }
+    let problem = Slsqp::new(vec![0.0], vec![1.0]).expect("a box");
+    let (z, value) = ei
+        .maximize(&problem, 25, &mut ChaCha8Rng::seed_from_u64(9))
+        .expect("maximizes");
+    let grid_best = (0..=2000)
+        .map(|i| ei.ln_ei(&[i as f64 / 2000.0], &mut g).exp())
+        .fold(f64::NEG_INFINITY, f64::max);
+    println!(
+        "worst relative gradient error {worst:.2e}; maximizer {:.4}, EI {value:.6} (grid {grid_best:.6})",
+        z[0]
+    );
+    assert!(value >= grid_best * (1.0 - 1e-9));
+    assert!(matches!(
+        MixtureImprovement::new(&model, failures, f64::NAN, 80),
+        Err(vbo::acquisition::AcquisitionError::InvalidSetting { .. })
+    ));
+}

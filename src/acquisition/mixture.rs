@@ -1,6 +1,7 @@
-//! The runtime risk adjustment on a model with a failure part (issue #17):
-//! for each κ, the policy maximizing eq. 19's CB of the failure mixture,
-//! `−(E[J] + κ √V[J])` with the mixture's moments
+//! Acquisition on a model with a failure part (issue #17): the failure
+//! mixture's expected improvement ([`MixtureImprovement`]), and the
+//! runtime risk adjustment, for each κ the policy maximizing eq. 19's CB of
+//! the mixture, `−(E[J] + κ √V[J])` with its moments
 //! ([`crate::surrogate::mixture`]). A κ > 0 then pays for the chance of a
 //! fall as for any other spread, and a κ < 0 is drawn to it.
 //!
@@ -14,10 +15,144 @@
 use rand::Rng;
 
 use super::maximize::{into_feasible, random_starts, BEST_STARTS};
+use super::{log_expected_improvement, log_gaussian_improvement, HermiteRule};
 use super::{AcquisitionError, MAX_KAPPA};
 use crate::optim::{self, Slsqp};
 use crate::surrogate::mixture::MixturePrediction;
 use crate::surrogate::model::{Failures, Model};
+
+/// The failure mixture's expected improvement, prepared at one incumbent:
+/// `EI = p EI_fail + (1 − p) EI_ok` over the bar `J_best + ξ σ_f s_y`,
+/// with `J_best` the least mixture mean over the evaluated policies
+/// (failed ones included), `σ_f` the cost kernel's signal std and `s_y`
+/// the output transform's std (so ξ means what it means for eq. 12).
+/// Maximized through `ln EI`, whose gradient in `z` is
+/// `(e^{L_f − ln EI} − e^{L_ok − ln EI}) ∂p + (1 − p) e^{L_ok − ln EI} ∂L_ok`,
+/// `L = ln EI` of each part (`L_f` does not depend on `z`).
+pub struct MixtureImprovement<'m> {
+    model: &'m Model,
+    failures: &'m Failures,
+    rule: HermiteRule,
+    /// `J_best + ξ σ_f s_y`.
+    bar: f64,
+    /// `L_f = ln EI_fail`.
+    ln_fail: f64,
+}
+
+impl<'m> MixtureImprovement<'m> {
+    /// Checks ξ, finds the incumbent and builds an `nodes`-point rule.
+    pub fn new(
+        model: &'m Model,
+        failures: &'m Failures,
+        xi: f64,
+        nodes: usize,
+    ) -> Result<Self, AcquisitionError> {
+        if !xi.is_finite() {
+            return Err(AcquisitionError::InvalidSetting {
+                criterion: "the failure mixture's EI",
+                setting: "xi",
+                value: xi,
+            });
+        }
+        let sigma_f = model.surrogate().cost_signal_std();
+        if !(sigma_f.is_finite() && sigma_f > 0.0) {
+            return Err(AcquisitionError::SignalStd(sigma_f));
+        }
+        let best = model
+            .x()
+            .iter()
+            .chain(failures.x())
+            .filter_map(|t| model.predict_mixture(t).map(|m| m.mean()))
+            .filter(|m| m.is_finite())
+            .reduce(f64::min)
+            .ok_or(AcquisitionError::NoEvaluations {
+                criterion: "the failure mixture's EI",
+            })?;
+        let bar = best + xi * sigma_f * model.output_transform().std;
+        let fail = failures.cost();
+        Ok(Self {
+            model,
+            failures,
+            rule: HermiteRule::new(nodes)?,
+            bar,
+            ln_fail: log_gaussian_improvement(bar - fail.mean, fail.var.sqrt()).ln,
+        })
+    }
+
+    /// `J_best + ξ σ_f s_y`, the bar a trial improves on.
+    pub fn bar(&self) -> f64 {
+        self.bar
+    }
+
+    /// `ln EI` at `z` (model space) and its gradient in `g`; `NaN` where a
+    /// part is not finite.
+    pub fn ln_ei(&self, z: &[f64], g: &mut [f64]) -> f64 {
+        let (p, dp) = self.failures.classifier().probability_with_gradient(z);
+        let (pred, grad) = self.model.surrogate().predict_with_gradient(z);
+        let out = self.model.output_transform();
+        let s2 = out.std * out.std;
+        let ok = log_expected_improvement(
+            self.bar - (out.mean + out.std * pred.latent_mean),
+            s2 * pred.latent_var,
+            pred.noise_log_mean + 2.0 * out.std.ln(),
+            pred.noise_log_var,
+            &self.rule,
+        );
+        let (a, b) = (p.ln() + self.ln_fail, (1.0 - p).ln() + ok.ln);
+        let top = a.max(b);
+        if !top.is_finite() {
+            return f64::NAN;
+        }
+        let ln = top + ((a - top).exp() + (b - top).exp()).ln();
+        let (wf, wok) = ((self.ln_fail - ln).exp(), (ok.ln - ln).exp());
+        for d in 0..z.len() {
+            let d_ok = -ok.d_margin * out.std * grad.latent_mean[d]
+                + ok.d_latent_var * s2 * grad.latent_var[d]
+                + ok.d_noise_log_mean * grad.noise_log_mean[d]
+                + ok.d_noise_log_var * grad.noise_log_var[d];
+            g[d] = (wf - wok) * dp[d] + (1.0 - p) * wok * d_ok;
+        }
+        ln
+    }
+
+    /// The policy maximizing the mixture's EI over `problem` (model space),
+    /// from the [`BEST_STARTS`] evaluated policies that score best and
+    /// `restarts` uniformly random starts; with its EI.
+    pub fn maximize<R: Rng + ?Sized>(
+        &self,
+        problem: &Slsqp,
+        restarts: usize,
+        rng: &mut R,
+    ) -> Result<(Vec<f64>, f64), AcquisitionError> {
+        let mut scratch = vec![0.0; problem.dim()];
+        let mut ranked: Vec<(f64, Vec<f64>)> = self
+            .model
+            .x()
+            .iter()
+            .chain(self.failures.x())
+            .map(|t| self.model.to_model_space(t))
+            .filter(|z| problem.violation(z) <= 0.0)
+            .map(|z| (self.ln_ei(&z, &mut scratch), z))
+            .filter(|(v, _)| v.is_finite())
+            .collect();
+        ranked.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let mut starts: Vec<Vec<f64>> = ranked
+            .into_iter()
+            .take(BEST_STARTS)
+            .map(|(_, z)| z)
+            .collect();
+        starts.extend(random_starts(problem, restarts, rng)?);
+        let negated = |z: &[f64], g: &mut [f64]| {
+            let value = self.ln_ei(z, g);
+            g.iter_mut().for_each(|g| *g = -*g);
+            -value
+        };
+        let outcome = optim::multistart(problem, negated, &starts, 0, rng)?;
+        let z = into_feasible(problem, outcome.best.x);
+        let ln = self.ln_ei(&z, &mut scratch);
+        Ok((z, ln.exp()))
+    }
+}
 
 /// One selection of [`select_mixture_cb`].
 #[derive(Debug, Clone, PartialEq)]
