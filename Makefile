@@ -303,7 +303,7 @@ fuzz:
 	        -- -max_total_time=$(FUZZ_TIME) -rss_limit_mb=2048 -timeout=10 -dict=tests/fuzz/dicts/$$t.dict || exit 1; \
 	done
 
-# What CI does: build the targets on stable, without instrumentation, in
-# the root target folder (the dependencies the tests built are reused).
+# Build the targets on stable, without instrumentation, in the root target
+# folder (CI only checks them: see .ci/run).
 fuzz-build:
 	CARGO_TARGET_DIR=$(CURDIR)/target $(CARGO) build --manifest-path tests/fuzz/Cargo.toml --bins

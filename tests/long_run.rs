@@ -1,7 +1,9 @@
 //! A 1,000-trial run completes with flat memory: the heap bytes in use, and
 //! the process's resident set, hardly grow between trial 200 and trial 1000
 //! (the data themselves add about 50 bytes per trial), with one trial in ten
-//! failing and skipped on the way.
+//! failing and skipped on the way. Every EI trial fits the VHGP and
+//! maximizes EI, with the fewest restarts that exercise both (memory, not
+//! the optimum, is what is measured).
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -66,7 +68,7 @@ high = 1.0
 
 [surrogate]
 kind = "vhgp"
-restarts = 3
+restarts = 1
 max_points = 30
 
 [[phases]]
@@ -80,7 +82,7 @@ xi = 1.0
 epsilon = 0.2
 
 [acquisition]
-restarts = 5
+restarts = 2
 
 [report]
 kappas = [1.5, -1.5]
