@@ -559,3 +559,153 @@ fn the_mixture_ei_is_the_predictives_its_gradient_checks_and_its_maximizer_beats
         Err(vbo::acquisition::AcquisitionError::InvalidSetting { .. })
     ));
 }
+
+/// A simulated objective whose trials fail one time in three, recorded
+/// with the penalty, and a scenario that models those failures as falls.
+const MIXTURE_RUN: &str = r#"
+name = "mixture-run"
+
+[objective]
+kind = "two_minima"
+failure_rate = 0.3
+
+[[parameters]]
+name = "x"
+low = 0.0
+high = 1.0
+
+[surrogate]
+kind = "vhgp"
+restarts = 3
+failures = "mixture"
+
+[[phases]]
+kind = "random"
+count = 10
+
+[[phases]]
+kind = "ei"
+count = 6
+xi = 0.1
+
+[acquisition]
+restarts = 5
+
+[report]
+kappas = [2.0, -2.0]
+
+[failures]
+policy = "penalty"
+penalty = 3.0
+"#;
+
+fn run(scenario: &vbo::Scenario, dir: &std::path::Path, resume: bool) {
+    let options = vbo::experiment::RunOptions {
+        seed: 4,
+        out: dir.to_owned(),
+        resume,
+        force: false,
+        stop: None,
+    };
+    vbo::experiment::run(scenario, &options, &mut |_| {}).expect("runs");
+}
+
+#[test]
+fn a_run_with_failures_mixture_searches_and_selects_on_the_mixture() {
+    use vbo::acquisition::mixture::MixtureImprovement;
+    use vbo::optimizer::{stream, Stream};
+    let scenario = vbo::Scenario::parse(MIXTURE_RUN, "mixture-run.toml").expect("scenario");
+    let dir = tempfile::tempdir().expect("temp dir");
+    run(&scenario, dir.path(), false);
+    let journal = std::fs::read_to_string(dir.path().join("evaluations.csv")).expect("journal");
+    let rows = rows(&journal);
+    let model = Model::load(&dir.path().join("model.json")).expect("model.json");
+    let failed_rows = rows[1..].iter().filter(|r| !r[4].is_empty()).count();
+    assert!(failed_rows >= 2, "{journal}");
+    assert_eq!(
+        model.failures().expect("a failure part").x().len(),
+        failed_rows
+    );
+    let selections =
+        std::fs::read_to_string(dir.path().join("selections.csv")).expect("selections");
+    assert!(selections.starts_with("kappa,x,mean,std,noise_std,latent_std,fail_probability\n"));
+
+    // Trial 11 (the first of EI) is the maximizer of the mixture's EI on
+    // the mixture fitted to the 10 random trials, on trial 11's stream.
+    let first: Vec<&Vec<String>> = rows[1..11].iter().collect();
+    let x: Vec<Vec<f64>> = first
+        .iter()
+        .map(|r| vec![r[2].parse().expect("x")])
+        .collect();
+    let y: Vec<f64> = first.iter().map(|r| r[3].parse().expect("cost")).collect();
+    let flags: Vec<bool> = first.iter().map(|r| !r[4].is_empty()).collect();
+    let mut rng = stream(4, 10, Stream::Suggest);
+    let _epsilon_coin: f64 = rng.gen();
+    let fitted = Model::fit_with_failures(
+        SurrogateKind::Vhgp,
+        vec!["x".to_owned()],
+        &[(0.0, 1.0)],
+        Vec::new(),
+        &x,
+        &y,
+        &flags,
+        &FitSettings {
+            restarts: 3,
+            ..FitSettings::default()
+        },
+        &mut rng,
+    )
+    .expect("fits");
+    let ei = MixtureImprovement::new(
+        &fitted,
+        fitted.failures().expect("a failure part"),
+        0.1,
+        vbo::acquisition::DEFAULT_NODES,
+    )
+    .expect("prepares");
+    let problem = Slsqp::new(vec![0.0], vec![1.0]).expect("a box");
+    let (z, _) = ei.maximize(&problem, 5, &mut rng).expect("maximizes");
+    let trial_11: f64 = rows[11][2].parse().expect("x");
+    assert_eq!(fitted.from_model_space(&z)[0], trial_11);
+
+    // A run cut after 12 trials resumes to the same files: the journal's
+    // failures are replayed as falls.
+    let cut = tempfile::tempdir().expect("temp dir");
+    let lines: Vec<&str> = journal.lines().collect();
+    std::fs::write(
+        cut.path().join("evaluations.csv"),
+        lines[..13].join("\n") + "\n",
+    )
+    .expect("writes");
+    std::fs::copy(
+        dir.path().join("vbo-run.json"),
+        cut.path().join("vbo-run.json"),
+    )
+    .expect("copies");
+    run(&scenario, cut.path(), true);
+    for file in ["evaluations.csv", "model.json", "selections.csv"] {
+        assert_eq!(
+            std::fs::read(cut.path().join(file)).expect("resumed"),
+            std::fs::read(dir.path().join(file)).expect("whole"),
+            "{file}"
+        );
+    }
+
+    // The paper's treatment of the same scenario searches differently.
+    let noise = vbo::Scenario::parse(
+        &MIXTURE_RUN.replace("failures = \"mixture\"", "failures = \"noise\""),
+        "noise.toml",
+    )
+    .expect("scenario");
+    let other = tempfile::tempdir().expect("temp dir");
+    run(&noise, other.path(), false);
+    let noise_journal =
+        std::fs::read_to_string(other.path().join("evaluations.csv")).expect("journal");
+    assert_ne!(noise_journal, journal);
+    let with_risk = MIXTURE_RUN.replace("[report]\n", "[report]\nselection = \"risk\"\n");
+    let refused = vbo::Scenario::parse(&with_risk, "risk.toml").expect_err("refused");
+    assert!(
+        refused.to_string().contains("report.selection"),
+        "{refused}"
+    );
+}

@@ -36,6 +36,7 @@ fn settings(
             priors: PriorChoice::Default,
             max_points: None,
             flat_fit: FlatFit::Keep,
+            ..SurrogateSettings::default()
         })
         .acquisition(AcquisitionSettings {
             restarts: 10,

@@ -26,7 +26,7 @@ use std::str::FromStr;
 
 use super::journal::{self, Holder, Journal, Layout, Row, RunLock};
 use super::pending::{self, Pending};
-use super::{dataset, journal_layout, replay, ExperimentError};
+use super::{dataset, fall_column, journal_layout, replay, ExperimentError};
 use crate::acquisition::SelectionRule;
 use crate::optimizer::{Optimizer, RiskSelection, Suggestion};
 use crate::scenario::Scenario;
@@ -73,8 +73,9 @@ impl HandState {
 fn hand_state(scenario: &Scenario, data: &Path, seed: u64) -> Result<HandState, ExperimentError> {
     let mut optimizer = Optimizer::new(scenario.settings().clone(), seed);
     let (rows, torn) = if data.exists() {
-        let contents = journal::read_by_hand(data, &journal_layout(scenario))?;
-        replay(&mut optimizer, &contents.rows, data)?;
+        let layout = journal_layout(scenario);
+        let contents = journal::read_by_hand(data, &layout)?;
+        replay(&mut optimizer, &contents.rows, data, fall_column(&layout))?;
         (contents.rows, contents.torn)
     } else {
         (Vec::new(), None)

@@ -227,6 +227,7 @@ pub fn run_batched(
     let _lock = RunLock::acquire(&options.out, Holder::Run)?;
     let evaluations = options.out.join("evaluations.csv");
     let layout = journal_layout(scenario);
+    let falls = fall_column(&layout);
     let mut optimizer = Optimizer::new(scenario.settings().clone(), options.seed);
     let metadata = options.out.join("vbo-run.json");
     let mut journal = if options.resume && evaluations.exists() {
@@ -238,7 +239,7 @@ pub fn run_batched(
                 evaluations.display()
             )));
         }
-        replay(&mut optimizer, &contents.rows, &evaluations)?;
+        replay(&mut optimizer, &contents.rows, &evaluations, falls)?;
         if contents.rows.len() > scenario.trials() {
             return Err(ExperimentError::Resume {
                 path: evaluations.display().to_string(),
@@ -303,6 +304,7 @@ pub fn run_batched(
             let theta = &suggestion.theta;
             match result {
                 Ok(trial) => {
+                    let fall = fell(falls, &trial.extras);
                     journal.append(&Row::succeeded(
                         iteration,
                         suggestion.phase,
@@ -310,7 +312,11 @@ pub fn run_batched(
                         trial.cost,
                         trial.extras,
                     ))?;
-                    optimizer.observe(theta, trial.cost)?;
+                    if fall {
+                        optimizer.observe_fall(theta, trial.cost)?;
+                    } else {
+                        optimizer.observe(theta, trial.cost)?;
+                    }
                     best = best.min(trial.cost);
                     progress(&Event::Trial {
                         iteration,
@@ -376,9 +382,15 @@ fn batch_from(
     if optimizer.trials() == start {
         return Ok(optimizer.suggest_batch(&[], count)?.suggestions);
     }
-    let rows = journal::read(evaluations, &journal_layout(scenario))?.rows;
+    let layout = journal_layout(scenario);
+    let rows = journal::read(evaluations, &layout)?.rows;
     let mut before = Optimizer::new(scenario.settings().clone(), seed);
-    replay(&mut before, &rows[..start], evaluations)?;
+    replay(
+        &mut before,
+        &rows[..start],
+        evaluations,
+        fall_column(&layout),
+    )?;
     let batch = before.suggest_batch(&[], count)?.suggestions;
     for (j, row) in rows[start..].iter().enumerate() {
         if batch.get(j).is_none_or(|s| s.theta != row.theta) {
@@ -426,7 +438,12 @@ fn attempt(
 /// Feeds a journal's rows back into the optimizer, checking that they belong
 /// to this scenario (consecutive iterations, policies inside the box); a
 /// failed trial is replayed as recorded (its penalty cost, if it has one).
-fn replay(optimizer: &mut Optimizer, rows: &[Row], path: &Path) -> Result<(), ExperimentError> {
+fn replay(
+    optimizer: &mut Optimizer,
+    rows: &[Row],
+    path: &Path,
+    fall_column: Option<usize>,
+) -> Result<(), ExperimentError> {
     for (i, row) in rows.iter().enumerate() {
         let line = i + 2;
         let bad = |message: String| ExperimentError::Resume {
@@ -442,6 +459,9 @@ fn replay(optimizer: &mut Optimizer, rows: &[Row], path: &Path) -> Result<(), Ex
             )));
         }
         let recorded = match (&row.failure, row.cost) {
+            (None, Some(cost)) if fell(fall_column, &row.extras) => {
+                optimizer.observe_fall(&row.theta, cost)
+            }
             (None, Some(cost)) => optimizer.observe(&row.theta, cost),
             (Some(_), cost) => optimizer.record_failure(&row.theta, cost),
             (None, None) => return Err(bad("no cost and no failure".to_owned())),
@@ -453,6 +473,22 @@ fn replay(optimizer: &mut Optimizer, rows: &[Row], path: &Path) -> Result<(), Ex
         })?;
     }
     Ok(())
+}
+
+/// The extra column that flags a trial that failed and still has a cost
+/// (the uBot's `failed`: a fall), if the journal has one.
+pub(crate) fn fall_column(layout: &Layout) -> Option<usize> {
+    layout.extras.iter().position(|c| c == FALL_COLUMN)
+}
+
+/// The name of that column.
+pub const FALL_COLUMN: &str = "failed";
+
+/// Whether the extras flag a fall in `column`.
+fn fell(column: Option<usize>, extras: &[String]) -> bool {
+    column
+        .and_then(|c| extras.get(c))
+        .is_some_and(|v| v == "true")
 }
 
 /// The journal columns of a scenario: its parameters and its objective's

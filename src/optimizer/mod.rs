@@ -22,9 +22,9 @@ mod settings;
 pub use selection::{select, select_by, RiskSelection};
 
 pub use settings::{
-    AcquisitionSettings, FailurePolicy, OptimizerSettings, OptimizerSettingsBuilder, Phase, Preset,
-    PriorChoice, Selection, SettingsError, SurrogateKind, SurrogateSettings, MAX_COST, MAX_NODES,
-    PLUS_KAPPA,
+    AcquisitionSettings, FailureModel, FailurePolicy, OptimizerSettings, OptimizerSettingsBuilder,
+    Phase, Preset, PriorChoice, Selection, SettingsError, SurrogateKind, SurrogateSettings,
+    MAX_COST, MAX_NODES, PLUS_KAPPA,
 };
 
 use crate::acquisition::{self, AcquisitionError, Criterion, SelectionRule};
@@ -124,6 +124,8 @@ pub struct Optimizer {
     /// absent, or present with their penalty cost).
     x: Vec<Vec<f64>>,
     y: Vec<f64>,
+    /// Which of them failed (with a cost: a fall, a penalty).
+    failed: Vec<bool>,
     /// Trials recorded, failed ones included: the index of the next trial.
     trials: usize,
     retry: Option<Retry>,
@@ -136,6 +138,7 @@ impl Optimizer {
             seed,
             x: Vec::new(),
             y: Vec::new(),
+            failed: Vec::new(),
             trials: 0,
             retry: None,
         }
@@ -165,7 +168,16 @@ impl Optimizer {
     /// Records the cost of one trial of `theta`; refuses a non-finite cost or
     /// a policy outside the box or the constraints.
     pub fn observe(&mut self, theta: &[f64], cost: f64) -> Result<(), BoError> {
-        self.record(theta, Some(cost))?;
+        self.record(theta, Some(cost), false)?;
+        self.retry = None;
+        Ok(())
+    }
+
+    /// [`Optimizer::observe`] for a trial that failed and still has a
+    /// cost (a uBot fall: h plus the energy spent), which the failure
+    /// mixture ([`FailureModel::Mixture`]) learns as a fall.
+    pub fn observe_fall(&mut self, theta: &[f64], cost: f64) -> Result<(), BoError> {
+        self.record(theta, Some(cost), true)?;
         self.retry = None;
         Ok(())
     }
@@ -186,7 +198,7 @@ impl Optimizer {
     /// Records a failed trial as a journal holds it (with or without a
     /// penalty cost), for replaying a journal.
     pub fn record_failure(&mut self, theta: &[f64], cost: Option<f64>) -> Result<(), BoError> {
-        self.record(theta, cost)?;
+        self.record(theta, cost, true)?;
         let FailurePolicy::Retry { retries } = self.settings.failures() else {
             self.retry = None;
             return Ok(());
@@ -202,7 +214,7 @@ impl Optimizer {
         Ok(())
     }
 
-    fn record(&mut self, theta: &[f64], cost: Option<f64>) -> Result<(), BoError> {
+    fn record(&mut self, theta: &[f64], cost: Option<f64>, failed: bool) -> Result<(), BoError> {
         let iteration = self.trials + 1;
         if let Some(cost) = cost.filter(|c| !c.is_finite()) {
             return Err(BoError::NonFiniteCost { iteration, cost });
@@ -214,6 +226,7 @@ impl Optimizer {
         if let Some(cost) = cost {
             self.x.push(theta.to_vec());
             self.y.push(cost);
+            self.failed.push(failed);
         }
         self.trials += 1;
         Ok(())
@@ -375,12 +388,25 @@ impl Optimizer {
         };
         let model: &Model = match model {
             Some(model) => model,
-            None => model.insert(self.fit_with(&mut rng, None)?),
+            None => model.insert(self.fit_with(&mut rng, self.flags())?),
         };
         let restarts = self.settings.acquisition().restarts;
         let problem = model_space(model)?;
-        let choice = if believed.is_empty() {
-            acquisition::maximize(model.surrogate(), &criterion, &problem, restarts, &mut rng)?
+        let nodes = self.settings.acquisition().nodes;
+        let mixture = match (criterion, model.failures()) {
+            (Criterion::VhgpEi { xi, .. } | Criterion::GpEi { xi }, Some(f))
+                if believed.is_empty() =>
+            {
+                Some(acquisition::mixture::MixtureImprovement::new(
+                    model, f, xi, nodes,
+                )?)
+            }
+            _ => None,
+        };
+        let z = if let Some(ei) = mixture {
+            ei.maximize(&problem, restarts, &mut rng)?.0
+        } else if believed.is_empty() {
+            acquisition::maximize(model.surrogate(), &criterion, &problem, restarts, &mut rng)?.z
         } else {
             let believer = model
                 .believer(believed)
@@ -394,12 +420,10 @@ impl Optimizer {
             acquisition::maximize_excluding(
                 &believer, &criterion, &problem, restarts, exclusions, &mut rng,
             )?
+            .z
         };
         Ok(Suggestion {
-            theta: self
-                .settings
-                .space()
-                .clamp(model.from_model_space(&choice.z)),
+            theta: self.settings.space().clamp(model.from_model_space(&z)),
             phase,
             kappa,
             random: false,
@@ -409,7 +433,16 @@ impl Optimizer {
     /// Fits the scenario's surrogate to every trial so far, with the stream
     /// of the next trial (the final model of a run uses index = N).
     pub fn fit(&self) -> Result<Model, BoError> {
-        self.fit_with(&mut stream(self.seed, self.trials(), Stream::Suggest), None)
+        self.fit_with(
+            &mut stream(self.seed, self.trials(), Stream::Suggest),
+            self.flags(),
+        )
+    }
+
+    /// The failure flags of the trials with a cost, when the scenario
+    /// models failures as falls ([`FailureModel::Mixture`]).
+    fn flags(&self) -> Option<&[bool]> {
+        (self.settings.surrogate().failures == FailureModel::Mixture).then_some(&self.failed[..])
     }
 
     /// [`Optimizer::fit`] with a failure part ([`Model::fit_with_failures`]):
@@ -459,7 +492,7 @@ impl Optimizer {
                 &settings,
                 rng,
             ),
-            Some(failed) => Model::fit_with_failures(
+            Some(failed) => match Model::fit_with_failures(
                 surrogate.kind,
                 space.names(),
                 &space.bounds(),
@@ -469,7 +502,21 @@ impl Optimizer {
                 failed.get(start..).unwrap_or_default(),
                 &settings,
                 rng,
-            ),
+            ) {
+                // Refused before any draw: with fewer than 2 trials that
+                // did not fail, the failures count as costs for now.
+                Err(ModelError::TooFewSuccesses { .. }) => Model::fit(
+                    surrogate.kind,
+                    space.names(),
+                    &space.bounds(),
+                    space.linear_constraints(),
+                    x,
+                    y,
+                    &settings,
+                    rng,
+                ),
+                fitted => fitted,
+            },
         }
         .map_err(|source| BoError::Fit {
             trials: self.y.len() - start,

@@ -117,6 +117,24 @@ pub struct SurrogateSettings {
     /// structured one is nearly as good (keep it, as the paper does, by
     /// default).
     pub flat_fit: FlatFit,
+    /// How failed trials with a cost enter the model: as costs (the paper)
+    /// or as falls, through the failure mixture.
+    pub failures: FailureModel,
+}
+
+/// How the model treats failed trials that have a cost (a uBot fall, a
+/// failure recorded with its penalty).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FailureModel {
+    /// As any other cost: the VHGP's Gaussian noise (the paper).
+    #[default]
+    Noise,
+    /// As falls: a GP classifier of the fall probability, a cost model of
+    /// the trials that did not fail and the failed trials' cost
+    /// ([`crate::surrogate::mixture`]); EI phases maximize the mixture's
+    /// EI and the selections apply eq. 19 to its mean and std.
+    Mixture,
 }
 
 impl Default for SurrogateSettings {
@@ -127,6 +145,7 @@ impl Default for SurrogateSettings {
             priors: PriorChoice::Default,
             max_points: None,
             flat_fit: FlatFit::Keep,
+            failures: FailureModel::Noise,
         }
     }
 }

@@ -25,6 +25,7 @@
 //! priors = "default"         # or "none"
 //! # max_points = 60          # fit to the latest 60 trials only (long runs)
 //! # flat_fit = "prefer_structure"  # not the paper's: see the reference
+//! # failures = "mixture"           # falls as falls (not the paper's): see the reference
 //!
 //! [[phases]]
 //! kind = "random"
@@ -367,6 +368,7 @@ impl Validator<'_> {
                 .map(|m| self.count("surrogate.max_points", m))
                 .transpose()?,
             flat_fit: raw.surrogate.flat_fit,
+            failures: raw.surrogate.failures,
         };
         builder = builder.surrogate(surrogate);
         self.at("phases", raw.phases.span());
@@ -430,6 +432,15 @@ impl Validator<'_> {
         }
         let trials = self.count("report.trials", &raw.report.trials)?;
         let selection = self.selection(&raw.report)?;
+        if selection != SelectionRule::Cb
+            && settings.surrogate().failures == crate::optimizer::FailureModel::Mixture
+        {
+            return self.err(
+                "report.selection",
+                raw.report.selection.as_ref().map_or(0..0, |n| n.span()),
+                "the failure mixture (surrogate.failures = \"mixture\") selects by eq. 19 only; set selection = \"cb\" or failures = \"noise\"",
+            );
+        }
         Ok(Scenario {
             name,
             spec,

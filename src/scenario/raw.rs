@@ -9,7 +9,7 @@ use toml::Spanned;
 
 use crate::design::Design;
 use crate::objective::ObjectiveSpec;
-use crate::optimizer::{Preset, PriorChoice, SurrogateKind};
+use crate::optimizer::{FailureModel, Preset, PriorChoice, SurrogateKind};
 use crate::surrogate::fit::FlatFit;
 
 #[derive(Deserialize)]
@@ -76,6 +76,8 @@ pub(super) struct RawSurrogate {
     pub(super) max_points: Option<Spanned<i64>>,
     #[serde(default)]
     pub(super) flat_fit: FlatFit,
+    #[serde(default)]
+    pub(super) failures: FailureModel,
 }
 
 pub(super) fn default_model_restarts() -> Spanned<i64> {

@@ -27,7 +27,9 @@ use std::path::{Path, PathBuf};
 
 use super::hand::{append_by_hand, lock_by_hand};
 use super::journal::{self, Layout, Row};
-use super::{io, replay, write_atomically, write_selections, ExperimentError, Outcome};
+use super::{
+    fall_column, io, replay, write_atomically, write_selections, ExperimentError, Outcome,
+};
 use crate::design::Design;
 use crate::optimizer::{
     Optimizer, OptimizerSettings, Phase, Preset, RiskSelection, Selection, SettingsError,
@@ -270,7 +272,7 @@ impl Session {
         if rows.len() != self.optimizer.trials() {
             let mut optimizer =
                 Optimizer::new(self.optimizer.settings().clone(), self.optimizer.seed());
-            replay(&mut optimizer, &rows, path)?;
+            replay(&mut optimizer, &rows, path, fall_column(&self.layout))?;
             self.optimizer = optimizer;
         }
         Ok(())
