@@ -588,6 +588,11 @@ kind = "ei"
 count = 6
 xi = 0.1
 
+[[phases]]
+kind = "cb"
+count = 2
+kappa = 1.0
+
 [acquisition]
 restarts = 5
 
@@ -667,6 +672,36 @@ fn a_run_with_failures_mixture_searches_and_selects_on_the_mixture() {
     let (z, _) = ei.maximize(&problem, 5, &mut rng).expect("maximizes");
     let trial_11: f64 = rows[11][2].parse().expect("x");
     assert_eq!(fitted.from_model_space(&z)[0], trial_11);
+
+    // Trial 17 (the first of CB) maximizes the mixture's CB at κ = 1 on
+    // the mixture fitted to the 16 trials before it.
+    let before: Vec<&Vec<String>> = rows[1..17].iter().collect();
+    let x: Vec<Vec<f64>> = before
+        .iter()
+        .map(|r| vec![r[2].parse().expect("x")])
+        .collect();
+    let y: Vec<f64> = before.iter().map(|r| r[3].parse().expect("cost")).collect();
+    let flags: Vec<bool> = before.iter().map(|r| !r[4].is_empty()).collect();
+    let mut rng = stream(4, 16, Stream::Suggest);
+    let fitted = Model::fit_with_failures(
+        SurrogateKind::Vhgp,
+        vec!["x".to_owned()],
+        &[(0.0, 1.0)],
+        Vec::new(),
+        &x,
+        &y,
+        &flags,
+        &FitSettings {
+            restarts: 3,
+            ..FitSettings::default()
+        },
+        &mut rng,
+    )
+    .expect("fits");
+    let f = fitted.failures().expect("a failure part");
+    let chosen = select_mixture_cb(&fitted, f, &problem, &[1.0], 5, &mut rng).expect("selects");
+    let trial_17: f64 = rows[17][2].parse().expect("x");
+    assert_eq!(fitted.from_model_space(&chosen[0].z)[0], trial_17);
 
     // A run cut after 12 trials resumes to the same files: the journal's
     // failures are replayed as falls.

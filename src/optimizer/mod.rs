@@ -393,18 +393,23 @@ impl Optimizer {
         let restarts = self.settings.acquisition().restarts;
         let problem = model_space(model)?;
         let nodes = self.settings.acquisition().nodes;
-        let mixture = match (criterion, model.failures()) {
-            (Criterion::VhgpEi { xi, .. } | Criterion::GpEi { xi }, Some(f))
-                if believed.is_empty() =>
-            {
-                Some(acquisition::mixture::MixtureImprovement::new(
-                    model, f, xi, nodes,
-                )?)
-            }
-            _ => None,
-        };
-        let z = if let Some(ei) = mixture {
-            ei.maximize(&problem, restarts, &mut rng)?.0
+        let mixture = model.failures().filter(|_| believed.is_empty());
+        let z = if let (Some(f), Criterion::VhgpEi { xi, .. } | Criterion::GpEi { xi }) =
+            (mixture, criterion)
+        {
+            acquisition::mixture::MixtureImprovement::new(model, f, xi, nodes)?
+                .maximize(&problem, restarts, &mut rng)?
+                .0
+        } else if let (Some(f), Criterion::Cb { kappa }) = (mixture, criterion) {
+            let chosen = acquisition::mixture::select_mixture_cb(
+                model,
+                f,
+                &problem,
+                &[kappa],
+                restarts,
+                &mut rng,
+            )?;
+            chosen.into_iter().next().map_or_else(Vec::new, |c| c.z)
         } else if believed.is_empty() {
             acquisition::maximize(model.surrogate(), &criterion, &problem, restarts, &mut rng)?.z
         } else {

@@ -133,7 +133,8 @@ pub enum FailureModel {
     /// As falls: a GP classifier of the fall probability, a cost model of
     /// the trials that did not fail and the failed trials' cost
     /// ([`crate::surrogate::mixture`]); EI phases maximize the mixture's
-    /// EI and the selections apply eq. 19 to its mean and std.
+    /// EI, CB phases its CB, and the selections apply eq. 19 to its mean
+    /// and std.
     Mixture,
 }
 
