@@ -615,10 +615,43 @@ fn run(scenario: &vbo::Scenario, dir: &std::path::Path, resume: bool) {
     vbo::experiment::run(scenario, &options, &mut |_| {}).expect("runs");
 }
 
+/// The mixture fitted to the journal's first `n` trials (failed when the
+/// `failure` column is set) on trial `n + 1`'s suggestion stream, as the
+/// optimizer fits it (after the ε coin of an `ei` trial), and that stream.
+fn refit(rows: &[Vec<String>], n: usize, coin: bool) -> (Model, ChaCha8Rng) {
+    let before = &rows[1..=n];
+    let x: Vec<Vec<f64>> = before
+        .iter()
+        .map(|r| vec![r[2].parse().expect("x")])
+        .collect();
+    let y: Vec<f64> = before.iter().map(|r| r[3].parse().expect("cost")).collect();
+    let flags: Vec<bool> = before.iter().map(|r| !r[4].is_empty()).collect();
+    let mut rng = vbo::optimizer::stream(4, n, vbo::optimizer::Stream::Suggest);
+    if coin {
+        let _epsilon_coin: f64 = rng.gen();
+    }
+    let settings = FitSettings {
+        restarts: 3,
+        ..FitSettings::default()
+    };
+    let fitted = Model::fit_with_failures(
+        SurrogateKind::Vhgp,
+        vec!["x".to_owned()],
+        &[(0.0, 1.0)],
+        Vec::new(),
+        &x,
+        &y,
+        &flags,
+        &settings,
+        &mut rng,
+    )
+    .expect("fits");
+    (fitted, rng)
+}
+
 #[test]
 fn a_run_with_failures_mixture_searches_and_selects_on_the_mixture() {
     use vbo::acquisition::mixture::MixtureImprovement;
-    use vbo::optimizer::{stream, Stream};
     let scenario = vbo::Scenario::parse(MIXTURE_RUN, "mixture-run.toml").expect("scenario");
     let dir = tempfile::tempdir().expect("temp dir");
     run(&scenario, dir.path(), false);
@@ -637,30 +670,8 @@ fn a_run_with_failures_mixture_searches_and_selects_on_the_mixture() {
 
     // Trial 11 (the first of EI) is the maximizer of the mixture's EI on
     // the mixture fitted to the 10 random trials, on trial 11's stream.
-    let first: Vec<&Vec<String>> = rows[1..11].iter().collect();
-    let x: Vec<Vec<f64>> = first
-        .iter()
-        .map(|r| vec![r[2].parse().expect("x")])
-        .collect();
-    let y: Vec<f64> = first.iter().map(|r| r[3].parse().expect("cost")).collect();
-    let flags: Vec<bool> = first.iter().map(|r| !r[4].is_empty()).collect();
-    let mut rng = stream(4, 10, Stream::Suggest);
-    let _epsilon_coin: f64 = rng.gen();
-    let fitted = Model::fit_with_failures(
-        SurrogateKind::Vhgp,
-        vec!["x".to_owned()],
-        &[(0.0, 1.0)],
-        Vec::new(),
-        &x,
-        &y,
-        &flags,
-        &FitSettings {
-            restarts: 3,
-            ..FitSettings::default()
-        },
-        &mut rng,
-    )
-    .expect("fits");
+    let problem = Slsqp::new(vec![0.0], vec![1.0]).expect("a box");
+    let (fitted, mut rng) = refit(&rows, 10, true);
     let ei = MixtureImprovement::new(
         &fitted,
         fitted.failures().expect("a failure part"),
@@ -668,36 +679,13 @@ fn a_run_with_failures_mixture_searches_and_selects_on_the_mixture() {
         vbo::acquisition::DEFAULT_NODES,
     )
     .expect("prepares");
-    let problem = Slsqp::new(vec![0.0], vec![1.0]).expect("a box");
     let (z, _) = ei.maximize(&problem, 5, &mut rng).expect("maximizes");
     let trial_11: f64 = rows[11][2].parse().expect("x");
     assert_eq!(fitted.from_model_space(&z)[0], trial_11);
 
     // Trial 17 (the first of CB) maximizes the mixture's CB at κ = 1 on
     // the mixture fitted to the 16 trials before it.
-    let before: Vec<&Vec<String>> = rows[1..17].iter().collect();
-    let x: Vec<Vec<f64>> = before
-        .iter()
-        .map(|r| vec![r[2].parse().expect("x")])
-        .collect();
-    let y: Vec<f64> = before.iter().map(|r| r[3].parse().expect("cost")).collect();
-    let flags: Vec<bool> = before.iter().map(|r| !r[4].is_empty()).collect();
-    let mut rng = stream(4, 16, Stream::Suggest);
-    let fitted = Model::fit_with_failures(
-        SurrogateKind::Vhgp,
-        vec!["x".to_owned()],
-        &[(0.0, 1.0)],
-        Vec::new(),
-        &x,
-        &y,
-        &flags,
-        &FitSettings {
-            restarts: 3,
-            ..FitSettings::default()
-        },
-        &mut rng,
-    )
-    .expect("fits");
+    let (fitted, mut rng) = refit(&rows, 16, false);
     let f = fitted.failures().expect("a failure part");
     let chosen = select_mixture_cb(&fitted, f, &problem, &[1.0], 5, &mut rng).expect("selects");
     let trial_17: f64 = rows[17][2].parse().expect("x");

@@ -125,22 +125,8 @@ impl<'m> MixtureImprovement<'m> {
         rng: &mut R,
     ) -> Result<(Vec<f64>, f64), AcquisitionError> {
         let mut scratch = vec![0.0; problem.dim()];
-        let mut ranked: Vec<(f64, Vec<f64>)> = self
-            .model
-            .x()
-            .iter()
-            .chain(self.failures.x())
-            .map(|t| self.model.to_model_space(t))
-            .filter(|z| problem.violation(z) <= 0.0)
-            .map(|z| (self.ln_ei(&z, &mut scratch), z))
-            .filter(|(v, _)| v.is_finite())
-            .collect();
-        ranked.sort_by(|a, b| b.0.total_cmp(&a.0));
-        let mut starts: Vec<Vec<f64>> = ranked
-            .into_iter()
-            .take(BEST_STARTS)
-            .map(|(_, z)| z)
-            .collect();
+        let trials = feasible_trials(self.model, self.failures, problem);
+        let mut starts = best_starts(&trials, |z| self.ln_ei(z, &mut scratch));
         starts.extend(random_starts(problem, restarts, rng)?);
         let negated = |z: &[f64], g: &mut [f64]| {
             let value = self.ln_ei(z, g);
@@ -152,6 +138,34 @@ impl<'m> MixtureImprovement<'m> {
         let ln = self.ln_ei(&z, &mut scratch);
         Ok((z, ln.exp()))
     }
+}
+
+/// Every trial of the model, failed ones included, in model space, that
+/// `problem`'s constraints admit.
+fn feasible_trials(model: &Model, failures: &Failures, problem: &Slsqp) -> Vec<Vec<f64>> {
+    model
+        .x()
+        .iter()
+        .chain(failures.x())
+        .map(|t| model.to_model_space(t))
+        .filter(|z| problem.violation(z) <= 0.0)
+        .collect()
+}
+
+/// The [`BEST_STARTS`] of `trials` with the highest finite `score`, best
+/// first (ties to the earlier trial).
+fn best_starts(trials: &[Vec<f64>], mut score: impl FnMut(&[f64]) -> f64) -> Vec<Vec<f64>> {
+    let mut ranked: Vec<(f64, &Vec<f64>)> = trials
+        .iter()
+        .map(|z| (score(z), z))
+        .filter(|(v, _)| v.is_finite())
+        .collect();
+    ranked.sort_by(|a, b| b.0.total_cmp(&a.0));
+    ranked
+        .into_iter()
+        .take(BEST_STARTS)
+        .map(|(_, z)| z.clone())
+        .collect()
 }
 
 /// One selection of [`select_mixture_cb`].
@@ -244,28 +258,12 @@ pub fn select_mixture_cb<R: Rng + ?Sized>(
         });
     }
     let random = random_starts(problem, restarts, rng)?;
-    let trials: Vec<Vec<f64>> = model
-        .x()
-        .iter()
-        .chain(failures.x())
-        .map(|t| model.to_model_space(t))
-        .filter(|z| problem.violation(z) <= 0.0)
-        .collect();
+    let trials = feasible_trials(model, failures, problem);
     let mut scratch = vec![0.0; problem.dim()];
     kappas
         .iter()
         .map(|&kappa| {
-            let mut ranked: Vec<(f64, &Vec<f64>)> = trials
-                .iter()
-                .map(|z| (cb(model, failures, kappa, z, &mut scratch), z))
-                .filter(|(v, _)| v.is_finite())
-                .collect();
-            ranked.sort_by(|a, b| b.0.total_cmp(&a.0));
-            let mut starts: Vec<Vec<f64>> = ranked
-                .into_iter()
-                .take(BEST_STARTS)
-                .map(|(_, z)| z.clone())
-                .collect();
+            let mut starts = best_starts(&trials, |z| cb(model, failures, kappa, z, &mut scratch));
             starts.extend_from_slice(&random);
             let negated = |z: &[f64], g: &mut [f64]| {
                 let value = cb(model, failures, kappa, z, g);
