@@ -199,18 +199,26 @@ fn run<R: Rng + ?Sized>(
 /// (ties to the earlier row), at most [`BEST_STARTS`].
 fn best_evaluated(acquisition: &Acquisition<'_>, problem: &Slsqp) -> Vec<Vec<f64>> {
     let mut scratch = vec![0.0; problem.dim()];
-    let mut ranked: Vec<(f64, &Vec<f64>)> = acquisition
+    let feasible = acquisition
         .surrogate()
         .training_inputs()
         .iter()
-        .filter(|z| z.len() == problem.dim() && problem.violation(z) <= 0.0)
-        .filter_map(|z| {
-            acquisition
-                .objective(z, &mut scratch)
-                .ok()
-                .filter(|v| v.is_finite())
-                .map(|v| (v, z))
-        })
+        .filter(|z| z.len() == problem.dim() && problem.violation(z) <= 0.0);
+    best_starts(feasible, |z| {
+        acquisition.objective(z, &mut scratch).unwrap_or(f64::NAN)
+    })
+}
+
+/// The [`BEST_STARTS`] of `policies` with the highest finite `score`, best
+/// first (ties to the earlier policy).
+pub(super) fn best_starts<'a>(
+    policies: impl IntoIterator<Item = &'a Vec<f64>>,
+    mut score: impl FnMut(&[f64]) -> f64,
+) -> Vec<Vec<f64>> {
+    let mut ranked: Vec<(f64, &Vec<f64>)> = policies
+        .into_iter()
+        .map(|z| (score(z), z))
+        .filter(|(v, _)| v.is_finite())
         .collect();
     ranked.sort_by(|a, b| b.0.total_cmp(&a.0));
     ranked

@@ -14,7 +14,7 @@
 
 use rand::Rng;
 
-use super::maximize::{into_feasible, random_starts, BEST_STARTS};
+use super::maximize::{best_starts, into_feasible, random_starts};
 use super::{log_expected_improvement, log_gaussian_improvement, HermiteRule};
 use super::{AcquisitionError, MAX_KAPPA};
 use crate::optim::{self, Slsqp};
@@ -116,7 +116,7 @@ impl<'m> MixtureImprovement<'m> {
     }
 
     /// The policy maximizing the mixture's EI over `problem` (model space),
-    /// from the [`BEST_STARTS`] evaluated policies that score best and
+    /// from the [`BEST_STARTS`](super::BEST_STARTS) evaluated policies that score best and
     /// `restarts` uniformly random starts; with its EI.
     pub fn maximize<R: Rng + ?Sized>(
         &self,
@@ -149,22 +149,6 @@ fn feasible_trials(model: &Model, failures: &Failures, problem: &Slsqp) -> Vec<V
         .chain(failures.x())
         .map(|t| model.to_model_space(t))
         .filter(|z| problem.violation(z) <= 0.0)
-        .collect()
-}
-
-/// The [`BEST_STARTS`] of `trials` with the highest finite `score`, best
-/// first (ties to the earlier trial).
-fn best_starts(trials: &[Vec<f64>], mut score: impl FnMut(&[f64]) -> f64) -> Vec<Vec<f64>> {
-    let mut ranked: Vec<(f64, &Vec<f64>)> = trials
-        .iter()
-        .map(|z| (score(z), z))
-        .filter(|(v, _)| v.is_finite())
-        .collect();
-    ranked.sort_by(|a, b| b.0.total_cmp(&a.0));
-    ranked
-        .into_iter()
-        .take(BEST_STARTS)
-        .map(|(_, z)| z.clone())
         .collect()
 }
 
@@ -231,7 +215,7 @@ fn cb(model: &Model, failures: &Failures, kappa: f64, z: &[f64], g: &mut [f64]) 
 
 /// For each κ, the policy maximizing the mixture's CB over `problem`
 /// (model space), from `restarts` uniformly random starts (the same for
-/// every κ) plus the [`BEST_STARTS`] trials, failed ones included, that
+/// every κ) plus the [`BEST_STARTS`](super::BEST_STARTS) trials, failed ones included, that
 /// score best.
 pub fn select_mixture_cb<R: Rng + ?Sized>(
     model: &Model,
