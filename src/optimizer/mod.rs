@@ -486,6 +486,11 @@ impl Optimizer {
         };
         let space = self.settings.space();
         let (x, y) = (&self.x[start..], &self.y[start..]);
+        // With fewer than 2 trials that did not fail, the failures count
+        // as costs for now.
+        let failed = failed
+            .map(|f| f.get(start..).unwrap_or_default())
+            .filter(|f| f.iter().filter(|&&fell| !fell).count() >= 2);
         match failed {
             None => Model::fit(
                 surrogate.kind,
@@ -497,31 +502,17 @@ impl Optimizer {
                 &settings,
                 rng,
             ),
-            Some(failed) => match Model::fit_with_failures(
+            Some(failed) => Model::fit_with_failures(
                 surrogate.kind,
                 space.names(),
                 &space.bounds(),
                 space.linear_constraints(),
                 x,
                 y,
-                failed.get(start..).unwrap_or_default(),
+                failed,
                 &settings,
                 rng,
-            ) {
-                // Refused before any draw: with fewer than 2 trials that
-                // did not fail, the failures count as costs for now.
-                Err(ModelError::TooFewSuccesses { .. }) => Model::fit(
-                    surrogate.kind,
-                    space.names(),
-                    &space.bounds(),
-                    space.linear_constraints(),
-                    x,
-                    y,
-                    &settings,
-                    rng,
-                ),
-                fitted => fitted,
-            },
+            ),
         }
         .map_err(|source| BoError::Fit {
             trials: self.y.len() - start,
