@@ -133,6 +133,7 @@ fn fitted(seed: u64) -> Model {
     let (x, y, failed) = trials(seed);
     let mut rng = ChaCha8Rng::seed_from_u64(seed + 100);
     Model::fit_with_failures(
+        None,
         SurrogateKind::Vhgp,
         vec!["theta".to_owned()],
         &[(0.0, 1.0)],
@@ -236,6 +237,7 @@ fn model_json_keeps_the_failure_part() {
     // Without flags, the file has no failure part.
     let (x, y, _) = trials(2);
     let plain = Model::fit_with_failures(
+        None,
         SurrogateKind::Gp,
         vec!["theta".to_owned()],
         &[(0.0, 1.0)],
@@ -259,6 +261,7 @@ fn bad_flags_are_refused() {
     let (x, y, failed) = trials(3);
     let fit = |failed: &[bool]| {
         Model::fit_with_failures(
+            None,
             SurrogateKind::Vhgp,
             vec!["theta".to_owned()],
             &[(0.0, 1.0)],
@@ -635,6 +638,7 @@ fn refit(rows: &[Vec<String>], n: usize, coin: bool) -> (Model, ChaCha8Rng) {
         ..FitSettings::default()
     };
     let fitted = Model::fit_with_failures(
+        None,
         SurrogateKind::Vhgp,
         vec!["x".to_owned()],
         &[(0.0, 1.0)],

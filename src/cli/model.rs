@@ -105,6 +105,7 @@ pub(crate) fn fit(args: FitArgs) -> anyhow::Result<()> {
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
     let model = match &trials.failed {
         Some(failed) => Model::fit_with_failures(
+            None,
             args.surrogate,
             args.params,
             &bounds,

@@ -21,7 +21,7 @@
 //! [`Optimizer::suggest_batch`]), and `observe` of a pending policy records
 //! it with its phase and closes it.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
 use super::journal::{self, Holder, Journal, Layout, Row, RunLock};
@@ -59,6 +59,8 @@ pub fn hand_trials(
 /// A hand-kept journal replayed, with its open pending trials.
 struct HandState {
     optimizer: Optimizer,
+    /// The journal's folder (where `fits.jsonl` is kept).
+    folder: PathBuf,
     pending: Vec<Pending>,
     rows: usize,
     torn: Option<String>,
@@ -80,9 +82,12 @@ fn hand_state(scenario: &Scenario, data: &Path, seed: u64) -> Result<HandState, 
     } else {
         (Vec::new(), None)
     };
+    let folder = super::fits::folder_of(data);
+    super::fits::load(&folder, &mut optimizer)?;
     let pending = pending::open(data, &scenario.space().names(), &rows)?;
     Ok(HandState {
         optimizer,
+        folder,
         pending,
         rows: rows.len(),
         torn,
@@ -111,8 +116,8 @@ pub fn suggest_next(
     data: &Path,
     seed: u64,
 ) -> Result<(HandSuggestion, Option<String>), ExperimentError> {
-    let state = hand_state(scenario, data, seed)?;
-    let mut next = batch_of(&state, 1)?;
+    let mut state = hand_state(scenario, data, seed)?;
+    let mut next = batch_of(&mut state, 1)?;
     let one = next.pop().ok_or(ExperimentError::Count(0))?;
     Ok((one, state.torn))
 }
@@ -139,7 +144,7 @@ pub fn suggest_pending(
     }
     let _lock = lock_with(data, &layout, Holder::Suggest)?;
     let mut state = hand_state(scenario, data, seed)?;
-    let next = batch_of(&state, count)?;
+    let next = batch_of(&mut state, count)?;
     state.pending.extend(next.iter().map(|n| Pending {
         slot: n.iteration,
         after: state.rows,
@@ -150,11 +155,16 @@ pub fn suggest_pending(
     Ok((next, state.torn))
 }
 
-/// The next `count` suggestions beside the pending trials of `state`.
-fn batch_of(state: &HandState, count: usize) -> Result<Vec<HandSuggestion>, ExperimentError> {
+/// The next `count` suggestions beside the pending trials of `state`
+/// (whose fit is kept for the warm starts, see [`super::fits`]).
+fn batch_of(state: &mut HandState, count: usize) -> Result<Vec<HandSuggestion>, ExperimentError> {
     let batch = state
         .optimizer
         .suggest_batch(&state.pending_policies(), count)?;
+    if let Some(model) = &batch.model {
+        let trials = state.optimizer.y().len();
+        super::fits::keep(Some(&state.folder), &mut state.optimizer, model, trials)?;
+    }
     let first = state.optimizer.trials() + state.pending.len() + 1;
     Ok(batch
         .suggestions
@@ -305,7 +315,7 @@ pub fn record_hand_trial(
             random: false,
         },
         None => {
-            batch_of(&state, 1)?
+            batch_of(&mut state, 1)?
                 .pop()
                 .ok_or(ExperimentError::Count(0))?
                 .suggestion

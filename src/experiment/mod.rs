@@ -15,6 +15,7 @@
 pub mod calibration;
 pub mod dataset;
 mod finish;
+mod fits;
 mod folder;
 pub mod grid;
 pub mod hand;
@@ -240,6 +241,7 @@ pub fn run_batched(
             )));
         }
         replay(&mut optimizer, &contents.rows, &evaluations, falls)?;
+        fits::load(&options.out, &mut optimizer)?;
         if contents.rows.len() > scenario.trials() {
             return Err(ExperimentError::Resume {
                 path: evaluations.display().to_string(),
@@ -261,6 +263,7 @@ pub fn run_batched(
         }
         let journal = Journal::create(&evaluations, layout)?;
         write_metadata(&metadata, options.seed, workers)?;
+        fits::reset(&options.out, &optimizer)?;
         journal
     };
     let stop = || options.stop.is_some_and(|flag| flag.load(Ordering::SeqCst));
@@ -274,14 +277,17 @@ pub fn run_batched(
             return Err(ExperimentError::Interrupted { done });
         }
         let start = done - done % workers;
-        let batch = batch_from(
+        let (batch, fitted) = batch_from(
             scenario,
             options.seed,
-            &evaluations,
+            &options.out,
             &optimizer,
             start,
             workers,
         )?;
+        if let Some((model, trials)) = &fitted {
+            fits::keep(Some(&options.out), &mut optimizer, model, *trials)?;
+        }
         let todo: Vec<(usize, &optimizer::Suggestion)> = batch
             .iter()
             .enumerate()
@@ -364,24 +370,37 @@ pub fn run_batched(
     finish(scenario, options, &optimizer, best, evaluations, progress)
 }
 
+/// A batch's suggestions, and the model that chose them with the trials
+/// with a cost it was fitted to (`None` when no member needed a model).
+type FittedBatch = (
+    Vec<optimizer::Suggestion>,
+    Option<(crate::surrogate::model::Model, usize)>,
+);
+
 /// The batch of up to `workers` trials starting at trial `start` (a
 /// multiple of `workers`), suggested from the trials before it. Mid-batch
 /// (a resumed run whose journal ends inside a batch) the optimizer holds
 /// more than `start` trials: the batch is recomputed from a replay of the
 /// first `start` rows, and the rows recorded since are checked against its
-/// first members.
+/// first members. Also returns the model that chose the batch, with the
+/// trials with a cost it was fitted to (for the warm starts).
 fn batch_from(
     scenario: &Scenario,
     seed: u64,
-    evaluations: &Path,
+    out: &Path,
     optimizer: &Optimizer,
     start: usize,
     workers: usize,
-) -> Result<Vec<optimizer::Suggestion>, ExperimentError> {
+) -> Result<FittedBatch, ExperimentError> {
     let count = workers.min(scenario.trials() - start);
+    let fitted = |batch: optimizer::Batch, by: &Optimizer| {
+        let trials = by.y().len();
+        (batch.suggestions, batch.model.map(|m| (m, trials)))
+    };
     if optimizer.trials() == start {
-        return Ok(optimizer.suggest_batch(&[], count)?.suggestions);
+        return Ok(fitted(optimizer.suggest_batch(&[], count)?, optimizer));
     }
+    let evaluations = &out.join("evaluations.csv");
     let layout = journal_layout(scenario);
     let rows = journal::read(evaluations, &layout)?.rows;
     let mut before = Optimizer::new(scenario.settings().clone(), seed);
@@ -391,7 +410,8 @@ fn batch_from(
         evaluations,
         fall_column(&layout),
     )?;
-    let batch = before.suggest_batch(&[], count)?.suggestions;
+    fits::load(out, &mut before)?;
+    let (batch, model) = fitted(before.suggest_batch(&[], count)?, &before);
     for (j, row) in rows[start..].iter().enumerate() {
         if batch.get(j).is_none_or(|s| s.theta != row.theta) {
             return Err(ExperimentError::Resume {
@@ -405,7 +425,7 @@ fn batch_from(
             });
         }
     }
-    Ok(batch)
+    Ok((batch, model))
 }
 
 /// One trial of `theta` with the trial's own stream; a non-finite cost is an

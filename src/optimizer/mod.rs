@@ -12,6 +12,8 @@
 //! for trial `i` depends only on the seed and the trials before it. That is
 //! what lets `--resume` reproduce an uninterrupted run exactly.
 
+use std::sync::Arc;
+
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
@@ -32,7 +34,7 @@ use crate::design::{self, Design};
 use crate::optim::{uniform_start, OptimError, Slsqp};
 use crate::space::{self, PolicyError};
 use crate::surrogate::fit::FitSettings;
-use crate::surrogate::model::{Model, ModelError};
+use crate::surrogate::model::{Model, ModelError, WarmStart};
 use crate::surrogate::prior::Priors;
 
 /// Why the optimizer could not suggest or record a trial.
@@ -129,6 +131,9 @@ pub struct Optimizer {
     /// Trials recorded, failed ones included: the index of the next trial.
     trials: usize,
     retry: Option<Retry>,
+    /// An earlier fit's optimum, to start the next fits from when the
+    /// settings ask for warm starts.
+    warm: Option<Arc<WarmStart>>,
 }
 
 impl Optimizer {
@@ -141,7 +146,18 @@ impl Optimizer {
             failed: Vec::new(),
             trials: 0,
             retry: None,
+            warm: None,
         }
+    }
+
+    /// The earlier fit to start later fits from
+    /// ([`SurrogateSettings::warm_start`]): a fit uses it only when it was
+    /// made with fewer trials with a cost than the fit has. A run sets the
+    /// one with the most trials below the next fit's, kept in its folder
+    /// ([`crate::experiment`]), so a resumed or hand-run fit starts where the
+    /// uninterrupted run's did.
+    pub fn set_warm_start(&mut self, warm: Option<WarmStart>) {
+        self.warm = warm.map(Arc::new);
     }
 
     pub fn settings(&self) -> &OptimizerSettings {
@@ -486,13 +502,18 @@ impl Optimizer {
         };
         let space = self.settings.space();
         let (x, y) = (&self.x[start..], &self.y[start..]);
+        let warm = self
+            .warm
+            .as_deref()
+            .filter(|w| surrogate.warm_start && w.trials < self.y.len());
         // With fewer than 2 trials that did not fail, the failures count
         // as costs for now.
         let failed = failed
             .map(|f| f.get(start..).unwrap_or_default())
             .filter(|f| f.iter().filter(|&&fell| !fell).count() >= 2);
         match failed {
-            None => Model::fit(
+            None => Model::fit_from(
+                warm,
                 surrogate.kind,
                 space.names(),
                 &space.bounds(),
@@ -503,6 +524,7 @@ impl Optimizer {
                 rng,
             ),
             Some(failed) => Model::fit_with_failures(
+                warm,
                 surrogate.kind,
                 space.names(),
                 &space.bounds(),

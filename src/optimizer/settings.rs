@@ -120,6 +120,11 @@ pub struct SurrogateSettings {
     /// How failed trials with a cost enter the model: as costs (the paper)
     /// or as falls, through the failure mixture.
     pub failures: FailureModel,
+    /// Start each fit of a run also from the previous fit's optimum
+    /// ([`WarmStart`](crate::surrogate::model::WarmStart)), which for a
+    /// VHGP replaces the start from a homoscedastic GP fit; off by default
+    /// (the paper's fit).
+    pub warm_start: bool,
 }
 
 /// How the model treats failed trials that have a cost (a uBot fall, a
@@ -147,6 +152,7 @@ impl Default for SurrogateSettings {
             max_points: None,
             flat_fit: FlatFit::Keep,
             failures: FailureModel::Noise,
+            warm_start: false,
         }
     }
 }

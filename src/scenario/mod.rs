@@ -369,6 +369,7 @@ impl Validator<'_> {
                 .transpose()?,
             flat_fit: raw.surrogate.flat_fit,
             failures: raw.surrogate.failures,
+            warm_start: raw.surrogate.warm_start,
         };
         builder = builder.surrogate(surrogate);
         self.at("phases", raw.phases.span());

@@ -78,6 +78,8 @@ pub(super) struct RawSurrogate {
     pub(super) flat_fit: FlatFit,
     #[serde(default)]
     pub(super) failures: FailureModel,
+    #[serde(default)]
+    pub(super) warm_start: bool,
 }
 
 pub(super) fn default_model_restarts() -> Spanned<i64> {

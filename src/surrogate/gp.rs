@@ -230,12 +230,40 @@ impl Gp {
         settings: &FitSettings,
         rng: &mut R,
     ) -> Result<Self, GpError> {
+        Self::fit_from(x, y, settings, None, rng)
+    }
+
+    /// [`Gp::fit`] with `start` (in the same layout, clamped into the box)
+    /// as one more start before the random ones: a warm start from the
+    /// previous fit of a run ([`crate::surrogate::model::WarmStart`]). A
+    /// `start` of the wrong length is refused.
+    pub fn fit_from<R: Rng + ?Sized>(
+        x: &[Vec<f64>],
+        y: &[f64],
+        settings: &FitSettings,
+        start: Option<&[f64]>,
+        rng: &mut R,
+    ) -> Result<Self, GpError> {
         let dim = fit::validate(x, y)?;
-        let ranges = start_ranges(dim);
-        let starts: Vec<Vec<f64>> = (0..settings.restarts.max(1))
-            .map(|_| fit::uniform_in(&ranges, rng))
-            .collect();
         let (lower, upper) = boxes(dim);
+        let mut starts = Vec::new();
+        if let Some(p) = start {
+            if p.len() != dim + 2 {
+                return Err(GpError::Hyperparameters(format!(
+                    "a start of {} values for {} hyperparameters",
+                    p.len(),
+                    dim + 2
+                )));
+            }
+            starts.push(
+                p.iter()
+                    .zip(lower.iter().zip(&upper))
+                    .map(|(v, (lo, hi))| v.clamp(*lo, *hi))
+                    .collect(),
+            );
+        }
+        let ranges = start_ranges(dim);
+        starts.extend((0..settings.restarts.max(1)).map(|_| fit::uniform_in(&ranges, rng)));
         let objective = |p: &[f64], g: &mut [f64]| {
             let e = log_marginal_likelihood_escalating(x, y, p)?;
             g.copy_from_slice(&e.gradient);

@@ -162,12 +162,10 @@ impl Session {
     /// [`Optimizer::suggest`].
     pub fn suggest(&mut self) -> Result<Suggestion, ExperimentError> {
         self.sync()?;
-        let suggestion = if self.pending.is_empty() {
-            self.optimizer.suggest()?
-        } else {
-            let mut batch = self.optimizer.suggest_batch(&self.pending_policies(), 1)?;
-            batch.suggestions.pop().ok_or(ExperimentError::Count(0))?
-        };
+        // With nothing pending, a batch of one is `Optimizer::suggest`.
+        let mut batch = self.optimizer.suggest_batch(&self.pending_policies(), 1)?;
+        self.keep_fit(&batch)?;
+        let suggestion = batch.suggestions.pop().ok_or(ExperimentError::Count(0))?;
         self.last = Some((
             self.optimizer.trials() + self.pending.len(),
             suggestion.clone(),
@@ -187,8 +185,20 @@ impl Session {
         let batch = self
             .optimizer
             .suggest_batch(&self.pending_policies(), count)?;
+        self.keep_fit(&batch)?;
         self.pending.extend(batch.suggestions.iter().cloned());
         Ok(batch.suggestions)
+    }
+
+    /// Keeps the fit that chose `batch` for the warm starts (in the
+    /// journal's folder, see [`super::fits`]).
+    fn keep_fit(&mut self, batch: &crate::optimizer::Batch) -> Result<(), ExperimentError> {
+        let Some(model) = &batch.model else {
+            return Ok(());
+        };
+        let folder = self.journal.as_deref().map(super::fits::folder_of);
+        let trials = self.optimizer.y().len();
+        super::fits::keep(folder.as_deref(), &mut self.optimizer, model, trials)
     }
 
     fn pending_policies(&self) -> Vec<Vec<f64>> {
@@ -273,6 +283,7 @@ impl Session {
             let mut optimizer =
                 Optimizer::new(self.optimizer.settings().clone(), self.optimizer.seed());
             replay(&mut optimizer, &rows, path, fall_column(&self.layout))?;
+            super::fits::load(&super::fits::folder_of(path), &mut optimizer)?;
             self.optimizer = optimizer;
         }
         Ok(())

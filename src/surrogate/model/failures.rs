@@ -57,10 +57,11 @@ impl Model {
     /// Fits the cost model of `kind` to the trials that did not fail and a
     /// GP classifier of failures to all of them (`failed[i]` flags trial
     /// `i`); the failed trials' costs give [`FailureCost`]. Without a failed
-    /// trial this is [`Model::fit`]. At least 2 trials must not have
-    /// failed.
+    /// trial this is [`Model::fit_from`]. At least 2 trials must not have
+    /// failed. `warm` starts the cost model ([`Model::fit_from`]).
     #[allow(clippy::too_many_arguments)]
     pub fn fit_with_failures<R: Rng + ?Sized>(
+        warm: Option<&super::WarmStart>,
         kind: super::SurrogateKind,
         parameters: Vec<String>,
         bounds: &[(f64, f64)],
@@ -89,7 +90,17 @@ impl Model {
         let (x_ok, y_ok) = pick(false);
         let (x_fail, y_fail) = pick(true);
         let Some(cost) = FailureCost::of(&y_fail) else {
-            return Model::fit(kind, parameters, bounds, constraints, x, y, settings, rng);
+            return Model::fit_from(
+                warm,
+                kind,
+                parameters,
+                bounds,
+                constraints,
+                x,
+                y,
+                settings,
+                rng,
+            );
         };
         if x_ok.len() < 2 {
             return Err(ModelError::TooFewSuccesses {
@@ -97,7 +108,8 @@ impl Model {
                 failed: x_fail.len(),
             });
         }
-        let mut model = Model::fit(
+        let mut model = Model::fit_from(
+            warm,
             kind,
             parameters,
             bounds,

@@ -16,8 +16,10 @@
 
 mod failures;
 mod file;
+mod warm;
 
 pub use failures::Failures;
+pub use warm::WarmStart;
 
 use std::path::PathBuf;
 
@@ -30,7 +32,7 @@ use crate::surrogate::fit::{self, DataError, FitSettings, MAX_JITTER};
 use crate::surrogate::gp::{Gp, GpError};
 use crate::surrogate::kernel::SquaredExponential;
 use crate::surrogate::prior::Priors;
-use crate::surrogate::vhgp::{Vhgp, VhgpError};
+use crate::surrogate::vhgp::{Layout, Vhgp, VhgpError};
 use crate::surrogate::Surrogate;
 
 /// Which surrogate a model uses.
@@ -218,6 +220,35 @@ impl Model {
         settings: &FitSettings,
         rng: &mut R,
     ) -> Result<Model, ModelError> {
+        Self::fit_from(
+            None,
+            kind,
+            parameters,
+            bounds,
+            constraints,
+            x,
+            y,
+            settings,
+            rng,
+        )
+    }
+
+    /// [`Model::fit`] with one more start: `warm`, an earlier fit's optimum
+    /// ([`WarmStart`]; ignored when it is of another surrogate or
+    /// dimension). A VHGP takes it in place of the start from a
+    /// homoscedastic GP fit, a GP beside its random restarts.
+    #[allow(clippy::too_many_arguments)]
+    pub fn fit_from<R: Rng + ?Sized>(
+        warm: Option<&WarmStart>,
+        kind: SurrogateKind,
+        parameters: Vec<String>,
+        bounds: &[(f64, f64)],
+        constraints: Vec<LinearConstraint>,
+        x: &[Vec<f64>],
+        y: &[f64],
+        settings: &FitSettings,
+        rng: &mut R,
+    ) -> Result<Model, ModelError> {
         let dim = fit::validate(x, y)?;
         check_space(&parameters, bounds, &constraints, dim)?;
         let input = InputTransform {
@@ -227,9 +258,13 @@ impl Model {
         let output = standardization(y);
         let z: Vec<Vec<f64>> = x.iter().map(|t| to_unit(&input, t)).collect();
         let y_model: Vec<f64> = y.iter().map(|v| (v - output.mean) / output.std).collect();
+        let start = warm.and_then(|w| w.start(kind, &z, output.std));
+        let start = start.as_deref();
         let fitted = match kind {
-            SurrogateKind::Vhgp => Fitted::Vhgp(Vhgp::fit(&z, &y_model, settings, rng)?),
-            SurrogateKind::Gp => Fitted::Gp(Gp::fit(&z, &y_model, settings, rng)?),
+            SurrogateKind::Vhgp => {
+                Fitted::Vhgp(Vhgp::fit_from(&z, &y_model, settings, start, rng)?)
+            }
+            SurrogateKind::Gp => Fitted::Gp(Gp::fit_from(&z, &y_model, settings, start, rng)?),
         };
         Ok(Model {
             parameters,
@@ -242,6 +277,39 @@ impl Model {
             fitted,
             failures: None,
         })
+    }
+
+    /// This fit's optimum as a start for a later fit ([`Model::fit_from`]),
+    /// recorded as made when the optimizer held `trials` trials with a cost.
+    pub fn warm_start(&self, trials: usize) -> WarmStart {
+        let z = self.x.iter().map(|t| to_unit(&self.input, t)).collect();
+        let (log_lambda, hyper) = match &self.fitted {
+            Fitted::Vhgp(v) => {
+                let n = v.lambda().len();
+                let layout = Layout {
+                    n,
+                    d: self.parameters.len(),
+                };
+                let mut p = layout.pack(v.lambda(), v.kf(), v.kg(), v.mu0());
+                let hyper = p.split_off(n);
+                (p, hyper)
+            }
+            Fitted::Gp(g) => {
+                let kernel = g.kernel();
+                let mut hyper = vec![kernel.variance().ln()];
+                hyper.extend(kernel.lengthscales().iter().map(|l| l.ln()));
+                hyper.push(g.noise_variance().ln());
+                (Vec::new(), hyper)
+            }
+        };
+        WarmStart {
+            trials,
+            surrogate: self.kind(),
+            z,
+            log_lambda,
+            hyper,
+            cost_std: self.output.std,
+        }
     }
 
     pub fn kind(&self) -> SurrogateKind {

@@ -99,11 +99,36 @@ impl Vhgp {
         settings: &FitSettings,
         rng: &mut R,
     ) -> Result<Self, VhgpError> {
+        Self::fit_from(x, y, settings, None, rng)
+    }
+
+    /// [`Vhgp::fit`] with `start` (a parameter vector in the bound's
+    /// layout, clamped into the box) in place of the homoscedastic GP's
+    /// start, so that no GP is fitted: a warm start from the previous fit
+    /// of a run ([`crate::surrogate::model::WarmStart`]). A `start` of the
+    /// wrong length is refused.
+    pub fn fit_from<R: Rng + ?Sized>(
+        x: &[Vec<f64>],
+        y: &[f64],
+        settings: &FitSettings,
+        start: Option<&[f64]>,
+        rng: &mut R,
+    ) -> Result<Self, VhgpError> {
         let d = fit::validate(x, y)?;
         let layout = Layout { n: x.len(), d };
-        let gp = Gp::fit(x, y, settings, rng)?;
         let boxes = layout.boxes();
-        let mut starts = vec![gp_start(layout, &gp, &boxes)];
+        let first = match start {
+            Some(p) if p.len() == layout.len() => clamped(p, &boxes),
+            Some(p) => {
+                return Err(VhgpError::Parameters(format!(
+                    "a start of {} values for {} parameters",
+                    p.len(),
+                    layout.len()
+                )))
+            }
+            None => gp_start(layout, &Gp::fit(x, y, settings, rng)?, &boxes),
+        };
+        let mut starts = vec![first];
         let ranges = layout.start_ranges();
         starts.extend((0..settings.restarts).map(|_| fit::uniform_in(&ranges, rng)));
         let (lower, upper): (Vec<f64>, Vec<f64>) = boxes.into_iter().unzip();
@@ -325,6 +350,11 @@ fn gp_start(layout: Layout, gp: &Gp, boxes: &[(f64, f64)]) -> Vec<f64> {
     let kg = SquaredExponential::new((-2.0_f64).exp(), kf.lengthscales().to_vec());
     let kg = kg.unwrap_or_else(|| kf.clone());
     let p = layout.pack(&vec![0.5; layout.n], kf, &kg, gp.noise_variance().ln());
+    clamped(&p, boxes)
+}
+
+/// `p` clamped into `boxes`.
+fn clamped(p: &[f64], boxes: &[(f64, f64)]) -> Vec<f64> {
     p.iter()
         .zip(boxes)
         .map(|(v, (lo, hi))| v.clamp(*lo, *hi))
