@@ -3,7 +3,8 @@
 //! dense grid of the criterion on the same fitted model, not against
 //! SLSQP); `randomized_cb` draws κ ~ N(0, 1) (mean, variance and a
 //! Kolmogorov-Smirnov distance over many seeds); `ei`'s ε coin lands random
-//! at rate ε (a binomial interval over many seeds).
+//! at rate ε (a binomial interval over many seeds); the scenario's priors
+//! reach the fit.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -128,6 +129,15 @@ fn cb_eri_and_risk_ei_phases_suggest_the_maximizer_of_their_criterion() {
             // `fit` uses trial i's stream, as `suggest` did (no draw before
             // the fit for cb and eri): the very model the suggestion used.
             let model = optimizer.fit().expect("fits");
+            let (again, used) = optimizer.suggest_with_model().expect("suggests");
+            assert_eq!(again, suggestion, "trial {i}");
+            let bound = |m: &Model| m.vhgp().expect("a vhgp").bound_with_priors().to_bits();
+            // No coin is drawn at ε = 0, so the fit is the suggestion's own.
+            assert_eq!(
+                bound(&model),
+                bound(&used.expect("a model chose it")),
+                "trial {i}: the suggestion was chosen on another fit"
+            );
             let best = grid_max(&model, &criterion);
             let got = score_at(&model, &criterion, &suggestion.theta);
             println!(
@@ -305,5 +315,38 @@ fn epsilon_random_ei_is_random_at_rate_epsilon() {
         let a = warmed_up(&settings, seed, 3).suggest().expect("suggests");
         let b = warmed_up(&settings, seed, 3).suggest().expect("suggests");
         assert_eq!(a, b);
+    }
+}
+
+#[test]
+fn the_scenarios_priors_reach_the_fit() {
+    for (choice, none) in [(PriorChoice::Default, false), (PriorChoice::None, true)] {
+        let settings = OptimizerSettings::builder()
+            .parameter("x", -1.0, 2.0)
+            .surrogate(SurrogateSettings {
+                kind: SurrogateKind::Vhgp,
+                restarts: 2,
+                priors: choice,
+                ..SurrogateSettings::default()
+            })
+            .phase(Selection::Random, 6)
+            .build()
+            .expect("valid settings");
+        let mut optimizer = Optimizer::new(settings, 5);
+        let mut noise = ChaCha8Rng::seed_from_u64(8);
+        for _ in 0..6 {
+            let s = optimizer.suggest().expect("suggests");
+            let y = cost(s.theta[0], noise.sample(StandardNormal));
+            optimizer.observe(&s.theta, y).expect("observes");
+        }
+        let model = optimizer.fit().expect("fits");
+        let vhgp = model.vhgp().expect("a vhgp");
+        assert_eq!(
+            *vhgp.priors() == vbo::surrogate::prior::Priors::None,
+            none,
+            "{choice:?}"
+        );
+        // Without priors F̂ is F; with them the log priors are added.
+        assert_eq!(vhgp.bound_with_priors() == vhgp.bound(), none, "{choice:?}");
     }
 }
