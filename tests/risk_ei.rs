@@ -191,3 +191,17 @@ fn bad_settings_are_refused() {
         assert!(error.to_string().starts_with("risk EI: "), "{error}");
     }
 }
+
+/// Where `m / s` overflows (a subnormal `s`), as at `s = 0`, the
+/// improvement is certain: `ln EI = ln max(m, 0)`, not `ln s + ln ψ(∞)`.
+#[test]
+fn a_std_too_small_for_the_ratio_is_a_certain_improvement() {
+    for (m, s) in [(1.0, 1e-310), (2.5, 0.0), (0.3, 4e-320)] {
+        let g = vbo::acquisition::log_gaussian_improvement(m, s);
+        assert_eq!(g.ln, f64::ln(m), "m {m} s {s:e}");
+        assert_eq!(g.d_margin, 1.0 / m);
+        assert_eq!(g.d_std, 0.0);
+    }
+    let g = vbo::acquisition::log_gaussian_improvement(-1.0, 1e-310);
+    assert_eq!(g.ln, f64::NEG_INFINITY);
+}
