@@ -194,3 +194,26 @@ fn explained_is_the_ratio_of_the_two_variances() {
     assert!((fit::explained(&[11.0, 13.0], &[10.0, 14.0]) - 0.25).abs() < 1e-12);
     assert_eq!(fit::explained(&[1.0, 2.0], &[3.0, 3.0]), 0.0);
 }
+
+/// The scenario's `flat_fit` reaches the optimizer's fit: the final model of
+/// `vbo run scenarios/fig1-synthetic-vbo.toml --seed 4` (its 20 trials told
+/// to an optimizer of that scenario) is flat, and only `prefer_structure`
+/// takes the structured optimum.
+#[test]
+fn the_scenarios_flat_fit_reaches_the_optimizer() {
+    let text = std::fs::read_to_string("scenarios/fig1-synthetic-vbo.toml").expect("reads");
+    for (setting, preferred) in [("keep", false), ("prefer_structure", true)] {
+        let with = text.replace(
+            "priors = \"default\"",
+            &format!("priors = \"default\"\nflat_fit = \"{setting}\""),
+        );
+        let scenario = vbo::Scenario::parse(&with, "fig1.toml").expect("scenario");
+        let mut optimizer = vbo::Optimizer::new(scenario.settings().clone(), 4);
+        for &(x, y) in &SEED4 {
+            optimizer.observe(&[x], y).expect("observes");
+        }
+        let model = optimizer.fit().expect("fits");
+        let flat = model.flat_alternative().expect("a flat best fit");
+        assert_eq!(flat.preferred, preferred, "{setting}");
+    }
+}
