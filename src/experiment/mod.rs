@@ -9,8 +9,9 @@
 //!
 //! This module owns the run loop ([`run_batched`]: suggest, evaluate,
 //! append, tell) and the replay of a journal on `--resume`; `folder` owns
-//! the run folder's record (`vbo-run.json`), `finish` the final model, the
-//! selections and their confirmation trials.
+//! the run folder's record (`vbo-run.json`), `fits` the fit optima that
+//! warm-start the next fits (`fits.jsonl`, with `[surrogate] warm_start`),
+//! `finish` the final model, the selections and their confirmation trials.
 
 pub mod calibration;
 pub mod dataset;
