@@ -21,12 +21,12 @@ fn path(dir: &Path) -> PathBuf {
     dir.join(FILE)
 }
 
-/// The folder of the journal at `journal` (where its `fits.jsonl` is).
+/// The folder of the journal at `journal` (where its `fits.jsonl` is; the
+/// empty path, the current folder, for a bare file name).
 pub(super) fn folder_of(journal: &Path) -> PathBuf {
-    match journal.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    }
+    journal
+        .parent()
+        .map_or_else(PathBuf::new, Path::to_path_buf)
 }
 
 fn wanted(optimizer: &Optimizer) -> bool {
