@@ -264,3 +264,64 @@ fn a_warm_started_run_resumes_and_hands_over_bit_for_bit() {
         lines[..3].join("\n") + "\n"
     );
 }
+
+#[test]
+fn a_journal_folder_starts_from_the_latest_record_below_it_and_a_new_run_empties_it() {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let whole = tmp.path().join("whole");
+    run(WARM_RUN, &whole, false);
+    let fits = std::fs::read_to_string(whole.join("fits.jsonl")).expect("reads");
+    let lines: Vec<&str> = fits.lines().collect();
+    let journal = std::fs::read_to_string(whole.join("evaluations.csv")).expect("reads");
+    let scenario = vbo::Scenario::parse(WARM_RUN, "warm-run.toml").expect("scenario");
+
+    // Nine trials; records for 6..10 (10 and 9 above and at the count) and
+    // a repeat of 6 last: the session starts from the record of 8.
+    let hand = tmp.path().join("hand");
+    std::fs::create_dir_all(&hand).expect("mkdir");
+    let data = hand.join("evaluations.csv");
+    let first: Vec<&str> = journal.lines().take(10).collect();
+    std::fs::write(&data, first.join("\n") + "\n").expect("writes");
+    let mut file: Vec<&str> = lines[..5].to_vec();
+    file.push(lines[0]);
+    std::fs::write(hand.join("fits.jsonl"), file.join("\n") + "\n").expect("writes");
+    let session =
+        experiment::session::Session::from_scenario(&scenario, 2, Some(&data)).expect("opens");
+    let record: WarmStart = serde_json::from_str(lines[2]).expect("a record");
+    assert_eq!(session.optimizer().warm_start(), Some(&record));
+
+    // Without the file: no record, and no error.
+    std::fs::remove_file(hand.join("fits.jsonl")).expect("removes");
+    let session = experiment::session::Session::from_scenario(&scenario, 2, Some(&data))
+        .expect("opens without fits.jsonl");
+    assert_eq!(session.optimizer().warm_start(), None);
+
+    // A damaged complete line is refused with its line number.
+    std::fs::write(
+        hand.join("fits.jsonl"),
+        format!("{}\n{{\"trials\": 7}}\n", lines[0]),
+    )
+    .expect("writes");
+    let refused = experiment::session::Session::from_scenario(&scenario, 2, Some(&data))
+        .expect_err("a damaged record");
+    assert!(
+        matches!(
+            &refused,
+            experiment::ExperimentError::Resume { line: 2, .. }
+        ),
+        "{refused}"
+    );
+
+    // A new run over a folder that holds another run's fits starts afresh:
+    // its file is the clean run's, and a run without warm starts empties it.
+    let stale = tmp.path().join("stale");
+    std::fs::create_dir_all(&stale).expect("mkdir");
+    std::fs::write(stale.join("fits.jsonl"), format!("{}\n", lines[5])).expect("writes");
+    run(WARM_RUN, &stale, false);
+    assert!(read(&stale, "fits.jsonl") == read(&whole, "fits.jsonl"));
+    let cold = tmp.path().join("cold-over-stale");
+    std::fs::create_dir_all(&cold).expect("mkdir");
+    std::fs::write(cold.join("fits.jsonl"), format!("{}\n", lines[5])).expect("writes");
+    run(&WARM_RUN.replace("warm_start = true", ""), &cold, false);
+    assert_eq!(read(&cold, "fits.jsonl"), Vec::<u8>::new());
+}

@@ -160,6 +160,11 @@ impl Optimizer {
         self.warm = warm.map(Arc::new);
     }
 
+    /// The earlier fit later fits start from, if one was set.
+    pub fn warm_start(&self) -> Option<&WarmStart> {
+        self.warm.as_deref()
+    }
+
     pub fn settings(&self) -> &OptimizerSettings {
         &self.settings
     }
