@@ -325,3 +325,40 @@ fn a_journal_folder_starts_from_the_latest_record_below_it_and_a_new_run_empties
     run(&WARM_RUN.replace("warm_start = true", ""), &cold, false);
     assert_eq!(read(&cold, "fits.jsonl"), Vec::<u8>::new());
 }
+
+#[test]
+fn a_record_of_another_shape_gives_no_start() {
+    let record = |surrogate, dim: usize, hyper: usize| WarmStart {
+        trials: 3,
+        surrogate,
+        z: vec![vec![0.25; dim], vec![0.5; dim], vec![0.75; dim]],
+        log_lambda: vec![-0.5; 3],
+        hyper: vec![0.1; hyper],
+        cost_std: 2.0,
+    };
+    let points = |dim: usize| vec![vec![0.5; dim], vec![0.1; dim]];
+    // A 2-D VHGP record: 2D + 3 = 7 hyperparameters, a GP's D + 2 = 4.
+    let vhgp = record(SurrogateKind::Vhgp, 2, 7);
+    let start = vhgp
+        .start(SurrogateKind::Vhgp, &points(2), 1.0)
+        .expect("a start");
+    assert_eq!(start.len(), 2 + 7);
+    assert_eq!(&start[..2], &[-0.5, 0.5_f64.ln()]);
+    let gp = record(SurrogateKind::Gp, 2, 4);
+    assert_eq!(
+        gp.start(SurrogateKind::Gp, &points(2), 1.0)
+            .map(|s| s.len()),
+        Some(4)
+    );
+    assert!(vhgp.start(SurrogateKind::Gp, &points(2), 1.0).is_none());
+    assert!(gp.start(SurrogateKind::Vhgp, &points(2), 1.0).is_none());
+    assert!(vhgp.start(SurrogateKind::Vhgp, &points(3), 1.0).is_none());
+    // A record whose hyperparameters do not fit its own points (a
+    // hand-edited file) is ignored, not passed on to fail the fit.
+    for bad in [6, 8] {
+        let broken = record(SurrogateKind::Vhgp, 2, bad);
+        assert!(broken.start(SurrogateKind::Vhgp, &points(2), 1.0).is_none());
+    }
+    // No standardization to rescale from: no start.
+    assert!(vhgp.start(SurrogateKind::Vhgp, &points(2), 0.0).is_none());
+}
