@@ -5,11 +5,16 @@
 //! the table (200-500) are whole-process `vbo fit` runs under
 //! `/usr/bin/time -v`, since one fit there takes longer than a criterion
 //! sample should.
+//!
+//! `fit_warm_*`: one fit to the first N trials from the GP start (`cold`)
+//! and from the record of a fit to the first N − 1 (`warm`, `[surrogate]
+//! warm_start`, issue #19), through `Model::fit_from` as a run fits.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use vbo::surrogate::fit::FitSettings;
+use vbo::surrogate::model::{Model, SurrogateKind, WarmStart};
 use vbo::surrogate::vhgp::Vhgp;
 
 /// The data of `.ci/hetero-data N D` (the same minstd stream and formula),
@@ -58,5 +63,34 @@ fn benches(c: &mut Criterion) {
     }
 }
 
-criterion_group!(fit_scaling, benches);
+fn model_fit(x: &[Vec<f64>], y: &[f64], warm: Option<&WarmStart>) -> Model {
+    let d = x[0].len();
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    Model::fit_from(
+        warm,
+        SurrogateKind::Vhgp,
+        (1..=d).map(|k| format!("x{k}")).collect(),
+        &vec![(0.0, 1.0); d],
+        Vec::new(),
+        x,
+        y,
+        &FitSettings::default(),
+        &mut rng,
+    )
+    .expect("fits")
+}
+
+fn warm_benches(c: &mut Criterion) {
+    for (d, n) in [(3, 45), (1, 100)] {
+        let (x, y) = data(n, d);
+        let record = model_fit(&x[..n - 1], &y[..n - 1], None).warm_start(n - 1);
+        let mut group = c.benchmark_group(format!("fit_warm_d{d}_n{n}"));
+        group.sample_size(10);
+        group.bench_function("cold", |b| b.iter(|| model_fit(&x, &y, None)));
+        group.bench_function("warm", |b| b.iter(|| model_fit(&x, &y, Some(&record))));
+        group.finish();
+    }
+}
+
+criterion_group!(fit_scaling, benches, warm_benches);
 criterion_main!(fit_scaling);
