@@ -243,6 +243,22 @@ fn a_warm_started_run_resumes_and_hands_over_bit_for_bit() {
         "fits.jsonl: {resumed}"
     );
 
+    // `vbo select --scenario --data` on the finished journal, with its
+    // fits beside it, refits the run's final model.
+    let scenario = vbo::Scenario::parse(WARM_RUN, "warm-run.toml").expect("scenario");
+    let (model, _, _) = experiment::hand::select_from_journal(
+        &scenario,
+        &whole.join("evaluations.csv"),
+        2,
+        vbo::acquisition::SelectionRule::Cb,
+        &[1.5],
+        None,
+    )
+    .expect("selects");
+    let saved = Model::load(&whole.join("model.json")).expect("loads");
+    let bound = |m: &Model| m.vhgp().expect("a vhgp").bound_with_priors().to_bits();
+    assert_eq!(bound(&model), bound(&saved));
+
     // By hand: the first 8 trials and the fits made for them; `suggest`
     // (a new process each time in real use) gives the run's trial 9.
     let hand = tmp.path().join("hand");
@@ -250,7 +266,6 @@ fn a_warm_started_run_resumes_and_hands_over_bit_for_bit() {
     let first: Vec<&str> = journal.lines().take(9).collect();
     std::fs::write(hand.join("evaluations.csv"), first.join("\n") + "\n").expect("writes");
     std::fs::write(hand.join("fits.jsonl"), lines[..2].join("\n") + "\n").expect("writes");
-    let scenario = vbo::Scenario::parse(WARM_RUN, "warm-run.toml").expect("scenario");
     let (next, _) =
         experiment::hand::suggest_next(&scenario, &hand.join("evaluations.csv"), 2).expect("next");
     let ninth: Vec<&str> = journal.lines().nth(9).expect("row 9").split(',').collect();
