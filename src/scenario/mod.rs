@@ -26,6 +26,7 @@
 //! # max_points = 60          # fit to the latest 60 trials only (long runs)
 //! # flat_fit = "prefer_structure"  # not the paper's: see the reference
 //! # failures = "mixture"           # falls as falls (not the paper's): see the reference
+//! # warm_start = true              # start each fit from the last (not the paper's fit)
 //!
 //! [[phases]]
 //! kind = "random"
