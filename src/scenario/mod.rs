@@ -26,7 +26,6 @@
 //! # max_points = 60          # fit to the latest 60 trials only (long runs)
 //! # flat_fit = "prefer_structure"  # not the paper's: see the reference
 //! # failures = "mixture"           # falls as falls (not the paper's): see the reference
-//! # warm_start = true              # start each fit from the last (not the paper's fit)
 //!
 //! [[phases]]
 //! kind = "random"
@@ -358,7 +357,7 @@ impl Validator<'_> {
             self.at(format!("constraints[{i}].b"), c.b.span());
             builder = builder.constraint(c.a.get_ref().clone(), *c.b.get_ref());
         }
-        let surrogate = SurrogateSettings {
+        builder = builder.surrogate(SurrogateSettings {
             kind: raw.surrogate.kind,
             restarts: self.count("surrogate.restarts", &raw.surrogate.restarts)?,
             priors: raw.surrogate.priors,
@@ -371,8 +370,7 @@ impl Validator<'_> {
             flat_fit: raw.surrogate.flat_fit,
             failures: raw.surrogate.failures,
             warm_start: raw.surrogate.warm_start,
-        };
-        builder = builder.surrogate(surrogate);
+        });
         self.at("phases", raw.phases.span());
         for (i, p) in raw.phases.get_ref().iter().enumerate() {
             let (selection, count) = self.phase(i, p)?;
