@@ -7,7 +7,7 @@
 //! same bit for bit. Without the setting the file is neither read nor
 //! written.
 
-use std::io::{BufRead, Seek, SeekFrom, Write};
+use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};
 
 use super::{io, ExperimentError};
@@ -110,20 +110,13 @@ pub(super) fn keep(
     let record = model.warm_start(trials);
     if let Some(dir) = dir {
         let file = path(dir);
-        let mut line = serde_json::to_string(&record).map_err(|e| ExperimentError::Resume {
-            path: file.display().to_string(),
-            line: 0,
-            message: format!("a fit record could not be written: {e}"),
-        })?;
-        line.push('\n');
-        let mut f = std::fs::OpenOptions::new()
+        let mut line = serde_json::to_vec(&record).map_err(|e| io(&file)(e.into()))?;
+        line.push(b'\n');
+        std::fs::OpenOptions::new()
             .create(true)
             .append(true)
             .open(&file)
-            .map_err(io(&file))?;
-        f.seek(SeekFrom::End(0))
-            .and_then(|_| f.write_all(line.as_bytes()))
-            .and_then(|()| f.sync_all())
+            .and_then(|mut f| f.write_all(&line).and_then(|()| f.sync_all()))
             .map_err(io(&file))?;
     }
     optimizer.set_warm_start(Some(record));
