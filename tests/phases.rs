@@ -350,3 +350,24 @@ fn the_scenarios_priors_reach_the_fit() {
         assert_eq!(vhgp.bound_with_priors() == vhgp.bound(), none, "{choice:?}");
     }
 }
+
+#[test]
+fn the_random_baseline_runs_the_same_budget_at_random() {
+    let phases = [
+        (Selection::Random, 4),
+        (
+            Selection::Ei {
+                xi: 0.1,
+                epsilon: 0.0,
+            },
+            5,
+        ),
+        (Selection::Cb { kappa: 1.0 }, 2),
+    ];
+    let settings = settings(&phases, SurrogateKind::Vhgp, 2);
+    let random = settings.random_only();
+    assert_eq!(random.planned_trials(), 11);
+    assert_eq!(random.phases().len(), 1);
+    assert_eq!(random.phases()[0].selection, Selection::Random);
+    assert_eq!(random.phases()[0].count, 11);
+}

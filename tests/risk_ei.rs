@@ -202,6 +202,10 @@ fn a_std_too_small_for_the_ratio_is_a_certain_improvement() {
         assert_eq!(g.d_margin, 1.0 / m);
         assert_eq!(g.d_std, 0.0);
     }
-    let g = vbo::acquisition::log_gaussian_improvement(-1.0, 1e-310);
-    assert_eq!(g.ln, f64::NEG_INFINITY);
+    // No improvement: m < 0 with m / s overflowing, or m = 0 with s = 0.
+    for (m, s) in [(-1.0, 1e-310), (0.0, 0.0)] {
+        let g = vbo::acquisition::log_gaussian_improvement(m, s);
+        assert_eq!(g.ln, f64::NEG_INFINITY, "m {m}");
+        assert_eq!((g.d_margin, g.d_std), (0.0, 0.0), "m {m}");
+    }
 }
