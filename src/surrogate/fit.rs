@@ -280,6 +280,14 @@ where
     }
 }
 
+/// `p` clamped into `boxes` (a start handed to [`maximize`]).
+pub(crate) fn clamped(p: &[f64], boxes: &[(f64, f64)]) -> Vec<f64> {
+    p.iter()
+        .zip(boxes)
+        .map(|(v, (lo, hi))| v.clamp(*lo, *hi))
+        .collect()
+}
+
 /// A uniform draw in `[lo, hi]` for each pair of `ranges`.
 pub(crate) fn uniform_in<R: Rng + ?Sized>(ranges: &[(f64, f64)], rng: &mut R) -> Vec<f64> {
     ranges

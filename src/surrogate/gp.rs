@@ -255,12 +255,8 @@ impl Gp {
                     dim + 2
                 )));
             }
-            starts.push(
-                p.iter()
-                    .zip(lower.iter().zip(&upper))
-                    .map(|(v, (lo, hi))| v.clamp(*lo, *hi))
-                    .collect(),
-            );
+            let boxes: Vec<(f64, f64)> = lower.iter().copied().zip(upper.iter().copied()).collect();
+            starts.push(fit::clamped(p, &boxes));
         }
         let ranges = start_ranges(dim);
         starts.extend((0..settings.restarts.max(1)).map(|_| fit::uniform_in(&ranges, rng)));

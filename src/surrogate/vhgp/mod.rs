@@ -118,7 +118,7 @@ impl Vhgp {
         let layout = Layout { n: x.len(), d };
         let boxes = layout.boxes();
         let first = match start {
-            Some(p) if p.len() == layout.len() => clamped(p, &boxes),
+            Some(p) if p.len() == layout.len() => fit::clamped(p, &boxes),
             Some(p) => {
                 return Err(VhgpError::Parameters(format!(
                     "a start of {} values for {} parameters",
@@ -350,13 +350,5 @@ fn gp_start(layout: Layout, gp: &Gp, boxes: &[(f64, f64)]) -> Vec<f64> {
     let kg = SquaredExponential::new((-2.0_f64).exp(), kf.lengthscales().to_vec());
     let kg = kg.unwrap_or_else(|| kf.clone());
     let p = layout.pack(&vec![0.5; layout.n], kf, &kg, gp.noise_variance().ln());
-    clamped(&p, boxes)
-}
-
-/// `p` clamped into `boxes`.
-fn clamped(p: &[f64], boxes: &[(f64, f64)]) -> Vec<f64> {
-    p.iter()
-        .zip(boxes)
-        .map(|(v, (lo, hi))| v.clamp(*lo, *hi))
-        .collect()
+    fit::clamped(&p, boxes)
 }
