@@ -2,8 +2,11 @@
 //! the process's resident set, hardly grow between trial 200 and trial 1000
 //! (the data themselves add about 50 bytes per trial), with one trial in ten
 //! failing and skipped on the way. Every EI trial fits the VHGP and
-//! maximizes EI, with the fewest restarts that exercise both (memory, not
-//! the optimum, is what is measured).
+//! maximizes EI, with the fewest restarts that exercise both and a window
+//! of the latest 10 trials (memory, not the optimum, is what is measured:
+//! a model kept per trial, about 2.3 KB at this size, grows the heap by
+//! 1.8 MB over the 800 trials, 23 times the bound below, seen once with a
+//! `mem::forget` of each batch's model).
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -69,7 +72,7 @@ high = 1.0
 [surrogate]
 kind = "vhgp"
 restarts = 1
-max_points = 30
+max_points = 10
 
 [[phases]]
 kind = "random"
@@ -151,7 +154,7 @@ fn a_thousand_trials_run_in_flat_memory() {
 
 #[test]
 fn max_points_fits_the_latest_trials_only() {
-    let text = SCENARIO.replace("max_points = 30", "max_points = 5");
+    let text = SCENARIO.replace("max_points = 10", "max_points = 5");
     let scenario = Scenario::parse(&text, "window.toml").expect("scenario");
     let mut optimizer = vbo::optimizer::Optimizer::new(scenario.settings().clone(), 2);
     let xs: Vec<f64> = (0..12).map(|i| (i as f64 + 0.5) / 12.0).collect();
