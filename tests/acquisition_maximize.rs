@@ -309,3 +309,26 @@ fn bad_input_is_an_error_not_a_panic() {
         Err(AcquisitionError::Optim(_))
     ));
 }
+
+/// Random starts are drawn from the box, so they need a finite one; from the
+/// evaluated policies alone (no restarts) an unbounded box is fine.
+#[test]
+fn random_starts_need_a_finite_box_and_zero_restarts_do_not() {
+    let surrogate = tilted();
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let open = Slsqp::new(vec![0.0, 0.0], vec![1.0, f64::INFINITY]).expect("valid box");
+    let cb = Criterion::Cb { kappa: 0.0 };
+    assert!(matches!(
+        maximize(&surrogate, &cb, &open, 5, &mut rng),
+        Err(AcquisitionError::Optim(
+            vbo::optim::OptimError::InvalidProblem(_)
+        ))
+    ));
+    let choice = maximize(&surrogate, &cb, &open, 0, &mut rng).expect("no random starts");
+    assert_eq!(
+        choice.starts,
+        vbo::acquisition::BEST_STARTS.min(surrogate.training.len())
+    );
+    // From the evaluated policies SLSQP still finds the bump at (0.8, 0.2).
+    assert!((choice.z[0] - 0.8).abs() < 1e-3 && (choice.z[1] - 0.2).abs() < 1e-3);
+}
