@@ -332,3 +332,24 @@ fn random_starts_need_a_finite_box_and_zero_restarts_do_not() {
     // From the evaluated policies SLSQP still finds the bump at (0.8, 0.2).
     assert!((choice.z[0] - 0.8).abs() < 1e-3 && (choice.z[1] - 0.2).abs() < 1e-3);
 }
+
+/// Only feasible evaluated policies seed SLSQP: of `tilted`'s three, (0.7,
+/// 0.1) breaks z₁ ≤ z₂, so without random restarts two starts run.
+#[test]
+fn infeasible_evaluated_policies_are_not_starts() {
+    let surrogate = tilted();
+    let problem = unit_box(2)
+        .with_linear(vec![1.0, -1.0], 0.0)
+        .expect("valid");
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let choice = maximize(
+        &surrogate,
+        &Criterion::Cb { kappa: 0.0 },
+        &problem,
+        0,
+        &mut rng,
+    )
+    .expect("maximizes");
+    assert_eq!(choice.starts, 2);
+    assert!(choice.z[0] <= choice.z[1]);
+}

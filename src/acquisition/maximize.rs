@@ -256,3 +256,24 @@ pub(super) fn into_feasible(problem: &Slsqp, mut z: Vec<f64>) -> Vec<f64> {
     }
     z
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A point just outside `a·z ≤ b` lands the documented 1e-12 (1 + |b|)
+    /// inside it: far enough that rounding cannot undo it, no farther.
+    #[test]
+    fn an_infeasible_point_moves_just_inside() {
+        let problem = Slsqp::new(vec![-10.0; 2], vec![10.0; 2])
+            .and_then(|p| p.with_linear(vec![1.0, 2.0], 3.0))
+            .expect("valid problem");
+        let z = into_feasible(&problem, vec![1.0 + 1e-9, 1.0]);
+        let inside = -problem.linear()[0].violation(&z);
+        assert!(
+            (inside - 4e-12).abs() < 0.5e-12,
+            "{inside:e} inside, not 4e-12"
+        );
+        assert_eq!(into_feasible(&problem, vec![0.5, 0.5]), vec![0.5, 0.5]);
+    }
+}
