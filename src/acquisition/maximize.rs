@@ -262,7 +262,8 @@ mod tests {
     use super::*;
 
     /// A point just outside `a·z ≤ b` lands the documented 1e-12 (1 + |b|)
-    /// inside it: far enough that rounding cannot undo it, no farther.
+    /// inside it: far enough that rounding cannot undo it, no farther, and
+    /// the constraints it meets do not move it.
     #[test]
     fn an_infeasible_point_moves_just_inside() {
         let problem = Slsqp::new(vec![-10.0; 2], vec![10.0; 2])
@@ -275,5 +276,14 @@ mod tests {
             "{inside:e} inside, not 4e-12"
         );
         assert_eq!(into_feasible(&problem, vec![0.5, 0.5]), vec![0.5, 0.5]);
+
+        // A satisfied constraint does not move the point.
+        let slack = problem.with_linear(vec![1.0, 0.0], 5.0).expect("valid");
+        let z = into_feasible(&slack, vec![1.0 + 1e-9, 1.0]);
+        assert!(slack.violation(&z) <= 0.0);
+        assert!(
+            (z[0] - 1.0).abs() + (z[1] - 1.0).abs() < 2e-9,
+            "moved to {z:?}"
+        );
     }
 }
