@@ -285,5 +285,11 @@ mod tests {
             (z[0] - 1.0).abs() + (z[1] - 1.0).abs() < 2e-9,
             "moved to {z:?}"
         );
+
+        // No point meets 0·z ≤ −1; it is not a direction to move in either.
+        let never = Slsqp::new(vec![0.0; 2], vec![1.0; 2])
+            .and_then(|p| p.with_linear(vec![0.0, 0.0], -1.0))
+            .expect("valid problem");
+        assert_eq!(into_feasible(&never, vec![0.25, 0.75]), vec![0.25, 0.75]);
     }
 }
