@@ -202,3 +202,47 @@ fn the_scenario_names_the_rule_and_its_weight() {
         }
     }
 }
+
+/// |κ| = `MAX_KAPPA` and λ at either end of `[0, MAX_IGNORANCE]` are
+/// accepted by every criterion that takes them; one step beyond is refused.
+#[test]
+fn the_kappa_and_ignorance_limits_are_inclusive() {
+    use vbo::acquisition::{MAX_IGNORANCE, MAX_KAPPA};
+    let surrogate = two_basins();
+    let beyond = f64::from_bits(MAX_KAPPA.to_bits() + 1);
+    let criteria = |kappa: f64| {
+        [
+            Criterion::Cb { kappa },
+            Criterion::Risk {
+                kappa,
+                ignorance: 1.0,
+            },
+            Criterion::eri(kappa, 0.0),
+            Criterion::RiskEi { kappa, xi: 0.0 },
+        ]
+    };
+    for sign in [1.0, -1.0] {
+        for criterion in criteria(sign * MAX_KAPPA) {
+            assert!(
+                Acquisition::new(&surrogate, &criterion).is_ok(),
+                "{criterion:?}"
+            );
+        }
+        for criterion in criteria(sign * beyond) {
+            assert!(
+                matches!(
+                    Acquisition::new(&surrogate, &criterion),
+                    Err(AcquisitionError::KappaRange { .. })
+                ),
+                "{criterion:?}"
+            );
+        }
+    }
+    for ignorance in [0.0, MAX_IGNORANCE] {
+        let criterion = Criterion::Risk {
+            kappa: 1.0,
+            ignorance,
+        };
+        assert!(Acquisition::new(&surrogate, &criterion).is_ok());
+    }
+}

@@ -197,15 +197,6 @@ impl SelectionRule {
             Self::Risk { ignorance } => Criterion::Risk { kappa, ignorance },
         }
     }
-
-    /// `cb` or `risk`, as in a scenario's `[report] selection` and in
-    /// `selections.csv`'s `rule` column.
-    pub fn name(&self) -> &'static str {
-        match self {
-            Self::Cb => "cb",
-            Self::Risk { .. } => "risk",
-        }
-    }
 }
 
 /// The largest |κ| a confidence bound takes. At |κ| = 100 the mean already
