@@ -324,6 +324,13 @@ fn random_starts_need_a_finite_box_and_zero_restarts_do_not() {
             vbo::optim::OptimError::InvalidProblem(_)
         ))
     ));
+    let below = Slsqp::new(vec![f64::NEG_INFINITY, 0.0], vec![1.0, 1.0]).expect("valid box");
+    assert!(matches!(
+        maximize(&surrogate, &cb, &below, 5, &mut rng),
+        Err(AcquisitionError::Optim(
+            vbo::optim::OptimError::InvalidProblem(_)
+        ))
+    ));
     let choice = maximize(&surrogate, &cb, &open, 0, &mut rng).expect("no random starts");
     assert_eq!(
         choice.starts,

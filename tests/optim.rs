@@ -214,7 +214,30 @@ fn bad_problems_are_refused() {
     assert!(Slsqp::new(vec![0.0], vec![1.0, 2.0]).is_err());
     let p = Slsqp::new(vec![0.0; 2], vec![1.0; 2]).expect("valid");
     assert!(p.clone().with_linear(vec![1.0], 0.0).is_err());
+    assert!(p.clone().with_linear(vec![f64::NAN, 1.0], 0.0).is_err());
+    assert!(p
+        .clone()
+        .with_linear(vec![1.0, 1.0], f64::INFINITY)
+        .is_err());
     assert!(p.minimize(|_, _| 0.0, &[f64::NAN, 0.0]).is_err());
+    assert!(matches!(
+        p.minimize(|_, _| 0.0, &[0.5]),
+        Err(OptimError::InvalidProblem(_))
+    ));
+}
+
+/// The problem reports the box and tolerances it was built with: the
+/// acquisition draws its random starts and clamps its result by them.
+#[test]
+fn the_problem_reports_what_it_was_built_with() {
+    let t = tight();
+    let p = Slsqp::new(vec![-2.0, 0.5], vec![1.0, 3.0])
+        .expect("valid")
+        .with_tolerances(t);
+    assert_eq!(p.lower(), &[-2.0, 0.5]);
+    assert_eq!(p.upper(), &[1.0, 3.0]);
+    assert_eq!(p.tolerances(), &t);
+    assert_ne!(&t, &Tolerances::default());
 }
 
 #[test]

@@ -291,5 +291,14 @@ mod tests {
             .and_then(|p| p.with_linear(vec![0.0, 0.0], -1.0))
             .expect("valid problem");
         assert_eq!(into_feasible(&never, vec![0.25, 0.75]), vec![0.25, 0.75]);
+
+        // z₂ ≤ z₁ − ½ from the origin: the projection leaves the box below,
+        // the clamp brings it back, and the two alternate to (½, 0).
+        let corner = Slsqp::new(vec![0.0; 2], vec![1.0; 2])
+            .and_then(|p| p.with_linear(vec![-1.0, 1.0], -0.5))
+            .expect("valid problem");
+        let z = into_feasible(&corner, vec![0.0, 0.0]);
+        assert!(corner.violation(&z) <= 0.0, "{z:?}");
+        assert!((z[0] - 0.5).abs() < 1e-9 && z[1] == 0.0, "{z:?}");
     }
 }
