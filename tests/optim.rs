@@ -258,3 +258,51 @@ fn parallel_multistart_equals_the_sequential_one_whatever_the_threads() {
     }
     assert!(sequential.best.x[0].abs() < 1e-5);
 }
+
+/// A result that breaks the constraints is an error, not a minimum: x ≤ 0
+/// and x ≥ 1 have no common point.
+#[test]
+fn an_infeasible_problem_is_an_error() {
+    let p = Slsqp::new(vec![-5.0], vec![5.0])
+        .and_then(|p| p.with_linear(vec![1.0], 0.0))
+        .and_then(|p| p.with_linear(vec![-1.0], -1.0))
+        .expect("valid problem");
+    match p.minimize(
+        |x, g| {
+            g[0] = 2.0 * x[0];
+            x[0] * x[0]
+        },
+        &[0.5],
+    ) {
+        Err(OptimError::Infeasible { violation, .. }) => assert!(violation >= 0.49, "{violation}"),
+        other => panic!("{other:?}"),
+    }
+}
+
+/// Feasibility is judged relative to the point's size: 7.8e6 on the line
+/// x₁ + 0.7 x₂ = 7777777 is met to rounding (here 9.3e-10 outside it, one
+/// ulp of 7.8e6), which a bound of 1e-8 / (1 + |x|) would refuse.
+#[test]
+fn a_minimum_far_from_the_origin_is_feasible_to_its_rounding() {
+    let b = 7_777_777.0;
+    let p = Slsqp::new(vec![0.0; 2], vec![1e7; 2])
+        .and_then(|p| p.with_linear(vec![1.0, 0.7], b))
+        .expect("valid problem");
+    let start = [b * 0.1 * 5.0 / 6.0, b * 0.05];
+    let m = p
+        .minimize(
+            |x, g| {
+                g[0] = -1.0;
+                g[1] = -0.3;
+                -(x[0] + 0.3 * x[1])
+            },
+            &start,
+        )
+        .expect("feasible to rounding");
+    let violation = p.violation(&m.x);
+    assert!(
+        violation > 1e-8 / (1.0 + b),
+        "this start no longer ends outside the line ({violation:e}): pick one that does"
+    );
+    assert!((m.x[0] + 0.7 * m.x[1] - b).abs() < 1e-6 * b);
+}
