@@ -306,3 +306,16 @@ fn a_minimum_far_from_the_origin_is_feasible_to_its_rounding() {
     );
     assert!((m.x[0] + 0.7 * m.x[1] - b).abs() < 1e-6 * b);
 }
+
+/// The version the library reports (in `vbo --version` and the run's
+/// metadata) is the one the process links: the one pkg-config found at
+/// build time, which is what `build.rs` linked against.
+#[test]
+fn the_reported_nlopt_version_is_the_linked_one() {
+    let out = std::process::Command::new("pkg-config")
+        .args(["--modversion", "nlopt"])
+        .output()
+        .expect("pkg-config runs (build.rs needs it too)");
+    let expected = String::from_utf8(out.stdout).expect("utf-8");
+    assert_eq!(vbo::optim::nlopt_runtime_version(), expected.trim());
+}
