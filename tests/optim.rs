@@ -319,3 +319,68 @@ fn the_reported_nlopt_version_is_the_linked_one() {
     let expected = String::from_utf8(out.stdout).expect("utf-8");
     assert_eq!(vbo::optim::nlopt_runtime_version(), expected.trim());
 }
+
+/// NLopt's own argument checks come back as `InvalidArgs` with NLopt's
+/// message: a start outside the box, and a negative constraint tolerance
+/// (refused when the constraint is added).
+#[test]
+fn nlopt_refusals_carry_nlopt_s_message() {
+    let p = Slsqp::new(vec![0.0], vec![1.0]).expect("valid box");
+    let flat = |_: &[f64], g: &mut [f64]| {
+        g[0] = 0.0;
+        0.0
+    };
+    match p.minimize(flat, &[2.0]) {
+        Err(OptimError::InvalidArgs(message)) => {
+            assert!(message.contains("bound"), "{message}")
+        }
+        other => panic!("{other:?}"),
+    }
+    let negative = p
+        .with_linear(vec![1.0], 0.5)
+        .expect("valid")
+        .with_tolerances(Tolerances {
+            constraint_tol: -1.0,
+            ..Tolerances::default()
+        });
+    match negative.minimize(flat, &[0.25]) {
+        Err(OptimError::InvalidArgs(message)) => {
+            assert!(message.contains("tolerance"), "{message}")
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+/// Random starts are drawn from the box, so `multistart` refuses them on an
+/// unbounded one; given starts alone are fine there.
+#[test]
+fn multistart_needs_a_finite_box_only_for_random_starts() {
+    let open = Slsqp::new(vec![f64::NEG_INFINITY], vec![f64::INFINITY]).expect("valid box");
+    let bowl = |x: &[f64], g: &mut [f64]| {
+        g[0] = 2.0 * (x[0] - 3.0);
+        (x[0] - 3.0).powi(2)
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    assert!(matches!(
+        multistart(&open, bowl, &[], 1, &mut rng),
+        Err(OptimError::InvalidProblem(_))
+    ));
+    let result = multistart(&open, bowl, &[vec![-7.0]], 0, &mut rng).expect("given start");
+    assert!((result.best.x[0] - 3.0).abs() < 1e-6);
+}
+
+/// Equal minima go to the earlier start (a flat function stops every start
+/// where it began), so a seed's answer does not depend on the tie-break.
+#[test]
+fn ties_go_to_the_earlier_start() {
+    let p = Slsqp::new(vec![0.0], vec![1.0]).expect("valid box");
+    let flat = |_: &[f64], g: &mut [f64]| {
+        g[0] = 0.0;
+        1.0
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let given = [vec![0.2], vec![0.7], vec![0.4]];
+    let result = multistart(&p, flat, &given, 0, &mut rng).expect("runs");
+    assert_eq!(result.minima.len(), 3);
+    assert_eq!(result.best.x, vec![0.2]);
+}
