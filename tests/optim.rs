@@ -384,3 +384,25 @@ fn ties_go_to_the_earlier_start() {
     assert_eq!(result.minima.len(), 3);
     assert_eq!(result.best.x, vec![0.2]);
 }
+
+/// Uniform starts under z₁ ≤ z₂ in the unit square are rejection samples of
+/// the triangle: every one feasible, their mean its centroid (⅓, ⅔).
+#[test]
+fn uniform_starts_are_uniform_on_the_feasible_part_of_the_box() {
+    let p = Slsqp::new(vec![0.0; 2], vec![1.0; 2])
+        .and_then(|p| p.with_linear(vec![1.0, -1.0], 0.0))
+        .expect("valid problem");
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let n = 4000;
+    let mut mean = [0.0; 2];
+    for _ in 0..n {
+        let z = vbo::optim::uniform_start(&p, &mut rng);
+        assert!(p.violation(&z) <= 0.0, "{z:?}");
+        mean[0] += z[0] / n as f64;
+        mean[1] += z[1] / n as f64;
+    }
+    // Each coordinate's std on the triangle is √(1/18) ≈ 0.24, so its mean
+    // of 4000 draws has a std of 0.0037: 0.02 is over 5 of them.
+    assert!((mean[0] - 1.0 / 3.0).abs() < 0.02, "{mean:?}");
+    assert!((mean[1] - 2.0 / 3.0).abs() < 0.02, "{mean:?}");
+}
