@@ -236,3 +236,39 @@ fn the_fit_returns_its_polished_optimum() {
         );
     }
 }
+
+/// The kernel's chain rule `Σ_ij W_ij ∂K_ij/∂p` in p = (log σ², log ℓ_d)
+/// against central differences of `Σ_ij W_ij K_ij`, for a W that is not
+/// symmetric (the bound's is, which would hide a transposed index); and
+/// NaN in every entry when the shapes disagree.
+#[test]
+fn the_kernel_chain_rule_matches_finite_differences() {
+    use nalgebra::DMatrix;
+    use vbo::surrogate::kernel::SquaredExponential;
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    for d in [1, 3] {
+        let (x, _) = data(&mut rng, 7, d);
+        let w = DMatrix::from_fn(7, 7, |_, _| uniform(&mut rng, -1.0, 1.0));
+        let p: Vec<f64> = (0..=d).map(|_| uniform(&mut rng, -1.5, 0.5)).collect();
+        let weighted = |p: &[f64]| {
+            let k = SquaredExponential::from_log(p[0], &p[1..]).expect("kernel");
+            k.gram(&x).component_mul(&w).sum()
+        };
+        let kernel = SquaredExponential::from_log(p[0], &p[1..]).expect("kernel");
+        let gram = kernel.gram(&x);
+        let analytic = kernel.log_gradient(&x, &gram, &w);
+        let ratio = worst_ratio(&analytic, weighted, &p);
+        assert!(ratio < 1.0, "D = {d}: {ratio} times the tolerance");
+
+        let short = DMatrix::zeros(6, 6);
+        let flat: Vec<Vec<f64>> = x.iter().map(|xi| xi[..d - 1].to_vec()).collect();
+        for got in [
+            kernel.log_gradient(&x, &short, &w),
+            kernel.log_gradient(&x, &gram, &short),
+            kernel.log_gradient(&flat, &gram, &w),
+        ] {
+            assert_eq!(got.len(), 1 + d);
+            assert!(got.iter().all(|v| v.is_nan()), "{got:?}");
+        }
+    }
+}
