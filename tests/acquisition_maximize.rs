@@ -80,13 +80,17 @@ fn tilted() -> FieldSurrogate {
     }
 }
 
+/// The unit square with z₁ ≤ z₂ (model space).
+fn above_the_diagonal() -> Slsqp {
+    unit_box(2)
+        .with_linear(vec![1.0, -1.0], 0.0)
+        .expect("valid")
+}
+
 #[test]
 fn every_criterion_respects_the_linear_constraint() {
     let surrogate = tilted();
-    // z₁ ≤ z₂ in model space.
-    let problem = unit_box(2)
-        .with_linear(vec![1.0, -1.0], 0.0)
-        .expect("valid");
+    let problem = above_the_diagonal();
     let criteria = [
         Criterion::GpEi { xi: 0.0 },
         Criterion::vhgp_ei(0.0),
@@ -345,9 +349,7 @@ fn random_starts_need_a_finite_box_and_zero_restarts_do_not() {
 #[test]
 fn infeasible_evaluated_policies_are_not_starts() {
     let surrogate = tilted();
-    let problem = unit_box(2)
-        .with_linear(vec![1.0, -1.0], 0.0)
-        .expect("valid");
+    let problem = above_the_diagonal();
     let mut rng = ChaCha8Rng::seed_from_u64(8);
     let choice = maximize(
         &surrogate,

@@ -6,6 +6,12 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use vbo::optim::{multistart, OptimError, Slsqp, Tolerances};
 
+/// Zero with a zero gradient: SLSQP stops where it starts.
+fn flat(_: &[f64], g: &mut [f64]) -> f64 {
+    g[0] = 0.0;
+    0.0
+}
+
 fn tight() -> Tolerances {
     Tolerances {
         ftol_rel: 0.0,
@@ -326,10 +332,6 @@ fn the_reported_nlopt_version_is_the_linked_one() {
 #[test]
 fn nlopt_refusals_carry_nlopt_s_message() {
     let p = Slsqp::new(vec![0.0], vec![1.0]).expect("valid box");
-    let flat = |_: &[f64], g: &mut [f64]| {
-        g[0] = 0.0;
-        0.0
-    };
     match p.minimize(flat, &[2.0]) {
         Err(OptimError::InvalidArgs(message)) => {
             assert!(message.contains("bound"), "{message}")
@@ -374,10 +376,6 @@ fn multistart_needs_a_finite_box_only_for_random_starts() {
 #[test]
 fn ties_go_to_the_earlier_start() {
     let p = Slsqp::new(vec![0.0], vec![1.0]).expect("valid box");
-    let flat = |_: &[f64], g: &mut [f64]| {
-        g[0] = 0.0;
-        1.0
-    };
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let given = [vec![0.2], vec![0.7], vec![0.4]];
     let result = multistart(&p, flat, &given, 0, &mut rng).expect("runs");
