@@ -118,8 +118,21 @@ fn vhgp_loo_matches_a_brute_force_solve_per_point() {
     assert!((d.lengthscales[0] - 4.0 * v.kf().lengthscales()[0]).abs() < 1e-12);
     let std_y = model.output_transform().std;
     assert!((d.signal_std - std_y * v.kf().variance().sqrt()).abs() < 1e-9);
-    // The data is loud on the right: the predicted noise spans a range.
+    // The data is loud on the right: the predicted noise spans a range,
+    // that of `Model::predict`'s noise std (cost units) over the data.
     assert!(d.noise_std_range.0 < d.noise_std_range.1, "{d:?}");
+    let (x, _) = data(25);
+    let stds: Vec<f64> = x.iter().map(|t| model.predict(t).noise_std()).collect();
+    let lo = stds.iter().cloned().fold(f64::INFINITY, f64::min);
+    let hi = stds.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    assert!(
+        (d.noise_std_range.0 - lo).abs() < 1e-9 * hi,
+        "{lo} vs {d:?}"
+    );
+    assert!(
+        (d.noise_std_range.1 - hi).abs() < 1e-9 * hi,
+        "{hi} vs {d:?}"
+    );
 }
 
 #[test]
