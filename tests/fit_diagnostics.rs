@@ -76,6 +76,9 @@ fn brute_force_loo(model: &Model, kernel: &SquaredExponential, noise: &[f64]) ->
         .collect()
 }
 
+/// The two computations agree to about 1e-13 here; 1e-10 leaves room for
+/// rounding and still sees the 1e-8 jitter on the noise diagonal (its sign
+/// flipped moves the stds by 1e-7).
 fn check_loo(model: &Model, kernel: &SquaredExponential, noise: &[f64]) {
     let out = model.output_transform();
     let d = diagnose(model);
@@ -87,12 +90,12 @@ fn check_loo(model: &Model, kernel: &SquaredExponential, noise: &[f64]) {
         let mean = out.mean + out.std * m;
         let std = (out.std * out.std * v.max(0.0) + p.noise_std().powi(2)).sqrt();
         assert!(
-            (mean - point.mean).abs() < 1e-6 * (1.0 + mean.abs()),
+            (mean - point.mean).abs() < 1e-10 * (1.0 + mean.abs()),
             "point {i}: mean {mean} vs {}",
             point.mean
         );
         assert!(
-            (std - point.std).abs() < 1e-6 * (1.0 + std),
+            (std - point.std).abs() < 1e-10 * (1.0 + std),
             "point {i}: std {std} vs {}",
             point.std
         );
@@ -101,7 +104,7 @@ fn check_loo(model: &Model, kernel: &SquaredExponential, noise: &[f64]) {
         inside += usize::from(e.abs() <= Z95 * std);
     }
     let n = brute.len() as f64;
-    assert!(((squared / n).sqrt() - d.loo_rmse).abs() < 1e-6 * (1.0 + d.loo_rmse));
+    assert!(((squared / n).sqrt() - d.loo_rmse).abs() < 1e-10 * (1.0 + d.loo_rmse));
     assert_eq!(inside as f64 / n, d.loo_coverage);
     assert!(d.loo_coverage > 0.5, "{d:?}");
 }
