@@ -155,6 +155,27 @@ fn file_priors(v: &Value, p: &[f64], kinds: &[Option<&str>]) -> f64 {
         .sum()
 }
 
+/// Both log priors refuse a parameter or gradient vector of the wrong
+/// length with NaN, leaving the gradient untouched, rather than index past
+/// it or read another layout's parameter.
+#[test]
+fn a_log_prior_of_the_wrong_shape_is_nan() {
+    let priors = Priors::LogNormal(distinct_priors());
+    let layout = Layout { n: 3, d: 2 };
+    assert!(!layout.is_empty());
+    let p = vec![0.1; layout.len()];
+    for (p_len, g_len) in [(p.len(), p.len() - 1), (p.len() - 1, p.len() - 1)] {
+        let mut grad = vec![0.0; g_len];
+        let v = vhgp::log_prior(layout, &p[..p_len], &priors, &mut grad);
+        assert!(v.is_nan(), "VHGP p {p_len}, grad {g_len}: {v}");
+        assert!(grad.iter().all(|g| *g == 0.0), "{grad:?}");
+    }
+    let mut grad = vec![0.0; 3];
+    assert!(gp::log_prior(&[0.1; 4], &priors, &mut grad).is_nan());
+    assert!(gp::log_prior(&[0.1; 2], &priors, &mut [0.0; 2]).is_nan());
+    assert!(grad.iter().all(|g| *g == 0.0), "{grad:?}");
+}
+
 #[test]
 fn model_json_bound_with_priors_is_the_dense_bound_plus_the_hand_priors() {
     let mut rng = ChaCha8Rng::seed_from_u64(4);

@@ -7,7 +7,9 @@ use nalgebra::{DMatrix, DVector};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use vbo::surrogate::fit::BASE_JITTER;
-use vbo::surrogate::vhgp::{self, Layout};
+use vbo::surrogate::kernel::SquaredExponential;
+use vbo::surrogate::prior::Priors;
+use vbo::surrogate::vhgp::{self, Layout, Vhgp};
 
 mod common;
 use common::dense::gram;
@@ -96,4 +98,31 @@ fn bound_equals_a_dense_computation_from_the_definitions() {
         );
     }
     println!("worst relative difference: {worst:e}");
+}
+
+/// Where F is finite but its gradient is not, the bound is refused: the fit
+/// treats the point as a rejected step instead of handing SLSQP an infinite
+/// gradient. Here Λ = 10¹⁶⁰ and σ_g² = 10⁻³⁰⁴ without jitter: βᵀ K_g β is
+/// about 10¹⁷, but the −½ β βᵀ term of ∂F/∂K_g overflows.
+#[test]
+fn a_finite_bound_with_an_overflowing_gradient_is_refused() {
+    let x = vec![vec![0.1], vec![0.5], vec![0.9]];
+    let y = [0.3, -0.2, 0.4];
+    let kf = SquaredExponential::new(1.0, vec![0.3]).expect("a kernel");
+    let kg = SquaredExponential::new(1e-304, vec![0.3]).expect("a kernel");
+    let lambda = vec![1e160; 3];
+    let model = Vhgp::from_parts(
+        &x,
+        &y,
+        kf.clone(),
+        kg.clone(),
+        -2.0,
+        lambda.clone(),
+        0.0,
+        Priors::None,
+    )
+    .expect("F is evaluated");
+    assert!(model.bound().is_finite(), "F = {}", model.bound());
+    let p = Layout { n: 3, d: 1 }.pack(&lambda, &kf, &kg, -2.0);
+    assert!(vhgp::bound(&x, &y, &p, 0.0).is_none());
 }

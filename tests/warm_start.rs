@@ -11,6 +11,7 @@ use rand_chacha::ChaCha8Rng;
 use vbo::experiment::{self, RunOptions};
 use vbo::surrogate::fit::FitSettings;
 use vbo::surrogate::model::{Model, SurrogateKind, WarmStart};
+use vbo::surrogate::vhgp::{Layout, Vhgp, VhgpError};
 
 /// A noisy 1-D data set: a dip and a noise std growing along x.
 fn data(n: usize, seed: u64) -> (Vec<Vec<f64>>, Vec<f64>) {
@@ -376,4 +377,26 @@ fn a_record_of_another_shape_gives_no_start() {
     }
     // No standardization to rescale from: no start.
     assert!(vhgp.start(SurrogateKind::Vhgp, &points(2), 0.0).is_none());
+}
+
+/// A start that does not have the bound's layout for the data is refused,
+/// not clamped or read as another layout's parameters.
+#[test]
+fn a_start_of_the_wrong_length_is_refused() {
+    let (x, y) = data(8, 3);
+    let settings = FitSettings {
+        restarts: 1,
+        ..FitSettings::default()
+    };
+    let len = Layout { n: 8, d: 1 }.len();
+    for wrong in [len - 1, len + 1] {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let got = Vhgp::fit_from(&x, &y, &settings, Some(&vec![0.0; wrong]), &mut rng);
+        assert!(
+            matches!(&got, Err(VhgpError::Parameters(m)) if m.contains(&format!("{wrong} values"))),
+            "{wrong}: {got:?}"
+        );
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    assert!(Vhgp::fit_from(&x, &y, &settings, Some(&vec![0.0; len]), &mut rng).is_ok());
 }

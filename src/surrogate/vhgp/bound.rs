@@ -318,3 +318,26 @@ pub fn log_prior(layout: Layout, p: &[f64], priors: &Priors, grad: &mut [f64]) -
         + priors.accumulate(|h| h.kg_lengthscale, p, layout.kg_log_lengthscales(), grad)
         + priors.accumulate(|h| h.noise_level, p, mu0..mu0 + 1, grad)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Random restarts start inside the fit's box, over a range rather than
+    /// at one value, with λ centred on ½ (the homoscedastic point).
+    #[test]
+    fn the_start_ranges_are_ranges_inside_the_boxes() {
+        let layout = Layout { n: 4, d: 2 };
+        let starts = layout.start_ranges();
+        let boxes = layout.boxes();
+        assert_eq!(starts.len(), layout.len());
+        assert_eq!(boxes.len(), layout.len());
+        for (i, (s, b)) in starts.iter().zip(&boxes).enumerate() {
+            assert!(b.0 <= s.0 && s.0 < s.1 && s.1 <= b.1, "{i}: {s:?} in {b:?}");
+        }
+        for i in layout.log_lambda() {
+            let centre = 0.5 * (starts[i].0 + starts[i].1);
+            assert!((centre - 0.5_f64.ln()).abs() < 1e-15, "{centre}");
+        }
+    }
+}
