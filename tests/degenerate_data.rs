@@ -5,7 +5,10 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use vbo::surrogate::fit::{DataError, FitSettings};
+use vbo::surrogate::kernel::SquaredExponential;
 use vbo::surrogate::model::{Model, ModelError, OriginalPrediction, SurrogateKind};
+use vbo::surrogate::prior::Priors;
+use vbo::surrogate::vhgp::{Vhgp, VhgpError};
 
 fn fit(kind: SurrogateKind, x: &[Vec<f64>], y: &[f64]) -> Result<Model, ModelError> {
     let d = x.first().map_or(1, Vec::len);
@@ -244,4 +247,70 @@ fn the_jitter_escalates_tenfold_from_the_base_to_the_largest() {
         assert!((got / want - 1.0).abs() < 1e-12, "{steps:?}");
     }
     assert_eq!((BASE_JITTER, MAX_JITTER), (1e-8, 1e-2));
+}
+
+/// A VHGP built from saved parts (a model file's) refuses each part that
+/// does not fit the data, naming it, rather than fail later as a singular
+/// matrix or predict from a wrong kernel.
+#[test]
+fn a_vhgp_from_bad_parts_is_refused_part_by_part() {
+    let x = vec![vec![0.1], vec![0.5], vec![0.9]];
+    let y = [1.0, 2.0, 1.5];
+    let se = |l: &[f64]| SquaredExponential::new(1.0, l.to_vec()).expect("a kernel");
+    let build = |kf: &[f64], kg: &[f64], lambda: &[f64], mu0: f64, jitter: f64| {
+        Vhgp::from_parts(
+            &x,
+            &y,
+            se(kf),
+            se(kg),
+            mu0,
+            lambda.to_vec(),
+            jitter,
+            Priors::None,
+        )
+    };
+    let good = [0.5, 0.6, 0.7];
+    assert!(build(&[0.3], &[0.3], &good, -2.0, 1e-8).is_ok());
+    // No jitter at all is allowed: it is what a model file may hold.
+    assert!(build(&[0.3], &[0.3], &good, -2.0, 0.0).is_ok());
+    let refused = [
+        (
+            "k_f of two length scales",
+            build(&[0.3, 0.3], &[0.3], &good, -2.0, 1e-8),
+        ),
+        (
+            "k_g of two length scales",
+            build(&[0.3], &[0.3, 0.3], &good, -2.0, 1e-8),
+        ),
+        (
+            "two λ for three points",
+            build(&[0.3], &[0.3], &good[..2], -2.0, 1e-8),
+        ),
+        ("λ = 0", build(&[0.3], &[0.3], &[0.5, 0.0, 0.7], -2.0, 1e-8)),
+        (
+            "λ < 0",
+            build(&[0.3], &[0.3], &[0.5, -1.0, 0.7], -2.0, 1e-8),
+        ),
+        (
+            "λ = ∞",
+            build(&[0.3], &[0.3], &[0.5, f64::INFINITY, 0.7], -2.0, 1e-8),
+        ),
+        (
+            "λ = NaN",
+            build(&[0.3], &[0.3], &[0.5, f64::NAN, 0.7], -2.0, 1e-8),
+        ),
+        ("μ₀ = NaN", build(&[0.3], &[0.3], &good, f64::NAN, 1e-8)),
+        ("μ₀ = ∞", build(&[0.3], &[0.3], &good, f64::INFINITY, 1e-8)),
+        (
+            "jitter = ∞",
+            build(&[0.3], &[0.3], &good, -2.0, f64::INFINITY),
+        ),
+        ("jitter < 0", build(&[0.3], &[0.3], &good, -2.0, -1e-8)),
+    ];
+    for (what, got) in refused {
+        assert!(
+            matches!(&got, Err(VhgpError::Parameters(_))),
+            "{what}: {got:?}"
+        );
+    }
 }
