@@ -249,9 +249,9 @@ fn the_jitter_escalates_tenfold_from_the_base_to_the_largest() {
     assert_eq!((BASE_JITTER, MAX_JITTER), (1e-8, 1e-2));
 }
 
-/// A VHGP built from saved parts (a model file's) refuses each part that
-/// does not fit the data, naming it, rather than fail later as a singular
-/// matrix or predict from a wrong kernel.
+/// A VHGP built from saved parts (a model file's) keeps them, and refuses
+/// each part that does not fit the data as a parameter error, rather than
+/// fail later as a singular matrix or predict from a wrong kernel.
 #[test]
 fn a_vhgp_from_bad_parts_is_refused_part_by_part() {
     let x = vec![vec![0.1], vec![0.5], vec![0.9]];
@@ -270,7 +270,14 @@ fn a_vhgp_from_bad_parts_is_refused_part_by_part() {
         )
     };
     let good = [0.5, 0.6, 0.7];
-    assert!(build(&[0.3], &[0.3], &good, -2.0, 1e-8).is_ok());
+    let v = build(&[0.3], &[0.4], &good, -2.0, 1e-8).expect("good parts");
+    // It reports back the parts it was built from.
+    assert_eq!(v.kf(), &se(&[0.3]));
+    assert_eq!(v.kg(), &se(&[0.4]));
+    assert_eq!((v.mu0(), v.jitter()), (-2.0, 1e-8));
+    assert_eq!(v.lambda(), &good);
+    assert_eq!(v.targets(), &y);
+    assert_eq!(v.priors(), &Priors::None);
     // No jitter at all is allowed: it is what a model file may hold.
     assert!(build(&[0.3], &[0.3], &good, -2.0, 0.0).is_ok());
     let refused = [
