@@ -162,12 +162,15 @@ impl Vhgp {
         let Some(structured) = structured else {
             return Ok(fitted);
         };
+        // At most NEARLY_AS_GOOD: the alternative was screened within it of
+        // the polished best, and polishing never makes a value worse.
         let gap = structured.value - run.best.value;
         let Ok(alternative) = build(&structured.x) else {
             return Ok(fitted);
         };
+        // Polishing may have moved the alternative back to a flat optimum.
         let structured_explained = alternative.explained();
-        if structured_explained < FLAT_EXPLAINED || gap > NEARLY_AS_GOOD {
+        if structured_explained < FLAT_EXPLAINED {
             return Ok(fitted);
         }
         let flat_explained = fitted.explained();
