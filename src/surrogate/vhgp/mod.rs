@@ -355,3 +355,39 @@ fn gp_start(layout: Layout, gp: &Gp, boxes: &[(f64, f64)]) -> Vec<f64> {
     let p = layout.pack(&vec![0.5; layout.n], kf, &kg, gp.noise_variance().ln());
     fit::clamped(&p, boxes)
 }
+
+#[cfg(test)]
+mod tests {
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    use super::*;
+
+    /// The first start of a fit is the homoscedastic GP's solution in the
+    /// bound's layout, term by term as documented on [`gp_start`].
+    #[test]
+    fn the_gp_start_is_the_homoscedastic_point() {
+        let x: Vec<Vec<f64>> = (0..8).map(|i| vec![i as f64 / 7.0, 0.3]).collect();
+        let y: Vec<f64> = x.iter().map(|z| (4.0 * z[0]).sin()).collect();
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let gp = Gp::fit(&x, &y, &FitSettings::default(), &mut rng).expect("a GP");
+        let layout = Layout { n: 8, d: 2 };
+        let boxes = layout.boxes();
+        let p = gp_start(layout, &gp, &boxes);
+        assert_eq!(p.len(), layout.len());
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
+        assert!(
+            layout.log_lambda().all(|i| close(p[i], 0.5_f64.ln())),
+            "{p:?}"
+        );
+        let ln_l: Vec<f64> = gp.kernel().lengthscales().iter().map(|l| l.ln()).collect();
+        assert!(close(
+            p[layout.kf_log_variance()],
+            gp.kernel().variance().ln()
+        ));
+        assert_eq!(&p[layout.kf_log_lengthscales()], &ln_l[..]);
+        assert!(close(p[layout.kg_log_variance()], -2.0));
+        assert_eq!(&p[layout.kg_log_lengthscales()], &ln_l[..]);
+        assert!(close(p[layout.mu0()], gp.noise_variance().ln()));
+    }
+}
