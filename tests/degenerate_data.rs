@@ -9,6 +9,7 @@ use vbo::surrogate::kernel::SquaredExponential;
 use vbo::surrogate::model::{Model, ModelError, OriginalPrediction, SurrogateKind};
 use vbo::surrogate::prior::Priors;
 use vbo::surrogate::vhgp::{Vhgp, VhgpError};
+use vbo::surrogate::Surrogate;
 
 fn fit(kind: SurrogateKind, x: &[Vec<f64>], y: &[f64]) -> Result<Model, ModelError> {
     let d = x.first().map_or(1, Vec::len);
@@ -278,6 +279,19 @@ fn a_vhgp_from_bad_parts_is_refused_part_by_part() {
     assert_eq!(v.lambda(), &good);
     assert_eq!(v.targets(), &y);
     assert_eq!(v.priors(), &Priors::None);
+    // σ_f, which scales EI's ξ, is k_f's, not k_g's or 1.
+    let kf = SquaredExponential::new(2.25, vec![0.3]).expect("a kernel");
+    let v = Vhgp::from_parts(
+        &x,
+        &y,
+        kf,
+        se(&[0.4]),
+        -2.0,
+        good.to_vec(),
+        1e-8,
+        Priors::None,
+    );
+    assert_eq!(v.expect("good parts").cost_signal_std(), 1.5);
     // No jitter at all is allowed: it is what a model file may hold.
     assert!(build(&[0.3], &[0.3], &good, -2.0, 0.0).is_ok());
     let refused = [
