@@ -129,8 +129,18 @@ fn moments(p: &Prediction) -> [f64; 4] {
     ]
 }
 
+/// The worst ratio of finite-difference error to tolerance of the four
+/// moments' gradients; and the moments returned with the gradient must be
+/// `predict`'s (which reaches c*² by a triangular solve, not by A⁻¹ k*).
 fn check_prediction_gradient(s: &dyn Surrogate, z: &[f64]) -> f64 {
-    let (_, g) = s.predict_with_gradient(z);
+    let (p, g) = s.predict_with_gradient(z);
+    let plain = s.predict(z);
+    for (a, b) in moments(&p).iter().zip(moments(&plain)) {
+        assert!(
+            (a - b).abs() <= 1e-9 * b.abs().max(1.0),
+            "with the gradient {p:?}, without {plain:?}"
+        );
+    }
     let analytic = [
         &g.latent_mean,
         &g.latent_var,
