@@ -238,3 +238,27 @@ mod finite_differences {
         }
     }
 }
+
+/// Random restarts start inside the fit's box, each over a range rather
+/// than at one value.
+mod starts {
+    use crate::surrogate::gp::{boxes, start_ranges};
+
+    #[test]
+    fn the_start_ranges_are_ranges_inside_the_boxes() {
+        for dim in [1, 3] {
+            let starts = start_ranges(dim);
+            let (lower, upper) = boxes(dim);
+            assert_eq!(starts.len(), dim + 2);
+            assert_eq!((lower.len(), upper.len()), (dim + 2, dim + 2));
+            for (i, s) in starts.iter().enumerate() {
+                assert!(
+                    lower[i] <= s.0 && s.0 < s.1 && s.1 <= upper[i],
+                    "{dim}, {i}: {s:?} in [{}, {}]",
+                    lower[i],
+                    upper[i]
+                );
+            }
+        }
+    }
+}
