@@ -294,3 +294,55 @@ fn model_json_bound_with_priors_is_the_dense_bound_plus_the_hand_priors() {
         assert_eq!(again["bound_with_priors"], v["bound_with_priors"]);
     }
 }
+
+/// The GP fit maximizes the evidence *plus* the log priors (eq. 18): at the
+/// fitted hyperparameters ∂F̂ vanishes (central differences of
+/// `evidence_with_priors`, rebuilt at each point), while the priors alone
+/// pull hard. The priors are made tight (std 0.3) and put away from where
+/// the data want the length scale, so a fit that got the priors' sign or
+/// weight wrong would leave a gradient of the priors' size.
+#[test]
+fn the_gp_fit_is_a_stationary_point_of_the_evidence_plus_the_priors() {
+    let tight = |mean: f64| LogNormal { mean, std: 0.3 };
+    let h = HyperPriors {
+        kf_variance: tight(0.0),
+        kf_lengthscale: tight(0.0),
+        kg_variance: tight(0.0),
+        kg_lengthscale: tight(0.0),
+        noise_level: tight(-3.0),
+    };
+    let priors = Priors::LogNormal(h);
+    let x: Vec<Vec<f64>> = (0..12).map(|i| vec![i as f64 / 11.0]).collect();
+    let y: Vec<f64> = x.iter().map(|z| (9.0 * z[0]).sin()).collect();
+    let settings = FitSettings {
+        priors,
+        ..FitSettings::default()
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let fitted = gp::Gp::fit(&x, &y, &settings, &mut rng).expect("a GP");
+    let mut p = vec![fitted.kernel().variance().ln()];
+    p.extend(fitted.kernel().lengthscales().iter().map(|l| l.ln()));
+    p.push(fitted.noise_variance().ln());
+    let f_hat = |q: &[f64]| {
+        gp::Gp::from_log_parameters(&x, &y, q, priors)
+            .expect("a GP")
+            .evidence_with_priors()
+    };
+    let mut prior_grad = vec![0.0; p.len()];
+    gp::log_prior(&p, &priors, &mut prior_grad);
+    let step = 1e-5;
+    for i in 0..p.len() {
+        let (mut up, mut down) = (p.clone(), p.clone());
+        up[i] += step;
+        down[i] -= step;
+        let d = (f_hat(&up) - f_hat(&down)) / (2.0 * step);
+        // Measured: |∂F̂| ≤ 1e-3 against priors' 2 to 15; with the priors'
+        // sign flipped in the fit's objective, 1e2 to 2e3.
+        assert!(
+            d.abs() <= 1e-2 * prior_grad[i].abs().max(1.0),
+            "{i}: ∂F̂ {d:e} at the fit, ∂ log prior {:e}",
+            prior_grad[i]
+        );
+    }
+    assert!(prior_grad.iter().any(|g| g.abs() > 1.0), "{prior_grad:?}");
+}
