@@ -5,6 +5,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use vbo::surrogate::fit::{DataError, FitSettings};
+use vbo::surrogate::gp::{Gp, GpError};
 use vbo::surrogate::kernel::SquaredExponential;
 use vbo::surrogate::model::{Model, ModelError, OriginalPrediction, SurrogateKind};
 use vbo::surrogate::prior::Priors;
@@ -331,6 +332,38 @@ fn a_vhgp_from_bad_parts_is_refused_part_by_part() {
     for (what, got) in refused {
         assert!(
             matches!(&got, Err(VhgpError::Parameters(_))),
+            "{what}: {got:?}"
+        );
+    }
+}
+
+/// The GP's counterpart: from saved parts it keeps them and refuses a
+/// kernel of the wrong dimension, a noise variance that is not positive and
+/// finite, or a jitter that is negative or infinite.
+#[test]
+fn a_gp_from_bad_parts_is_refused_part_by_part() {
+    let x = vec![vec![0.1], vec![0.5], vec![0.9]];
+    let y = [1.0, 2.0, 1.5];
+    let build = |l: &[f64], noise: f64, jitter: f64| {
+        let kernel = SquaredExponential::new(2.25, l.to_vec()).expect("a kernel");
+        Gp::from_parts(&x, &y, kernel, noise, jitter, Priors::None)
+    };
+    let g = build(&[0.3], 0.04, 1e-8).expect("good parts");
+    assert_eq!((g.noise_variance(), g.jitter()), (0.04, 1e-8));
+    assert_eq!(g.cost_signal_std(), 1.5);
+    assert!(build(&[0.3], 0.04, 0.0).is_ok());
+    let refused = [
+        ("two length scales", build(&[0.3, 0.3], 0.04, 1e-8)),
+        ("noise 0", build(&[0.3], 0.0, 1e-8)),
+        ("noise < 0", build(&[0.3], -0.04, 1e-8)),
+        ("noise ∞", build(&[0.3], f64::INFINITY, 1e-8)),
+        ("noise NaN", build(&[0.3], f64::NAN, 1e-8)),
+        ("jitter ∞", build(&[0.3], 0.04, f64::INFINITY)),
+        ("jitter < 0", build(&[0.3], 0.04, -1e-8)),
+    ];
+    for (what, got) in refused {
+        assert!(
+            matches!(&got, Err(GpError::Hyperparameters(_))),
             "{what}: {got:?}"
         );
     }
