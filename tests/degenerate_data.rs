@@ -351,6 +351,7 @@ fn a_gp_from_bad_parts_is_refused_part_by_part() {
     let g = build(&[0.3], 0.04, 1e-8).expect("good parts");
     assert_eq!((g.noise_variance(), g.jitter()), (0.04, 1e-8));
     assert_eq!(g.cost_signal_std(), 1.5);
+    assert_eq!((g.targets(), g.priors()), (&y[..], &Priors::None));
     assert!(build(&[0.3], 0.04, 0.0).is_ok());
     let refused = [
         ("two length scales", build(&[0.3, 0.3], 0.04, 1e-8)),
