@@ -352,6 +352,13 @@ fn a_gp_from_bad_parts_is_refused_part_by_part() {
     assert_eq!((g.noise_variance(), g.jitter()), (0.04, 1e-8));
     assert_eq!(g.cost_signal_std(), 1.5);
     assert_eq!((g.targets(), g.priors()), (&y[..], &Priors::None));
+    // A point of the wrong dimension predicts NaN (the trait has no error
+    // channel), with a gradient of the point's length.
+    let (p, grad) = g.predict_with_gradient(&[0.1, 0.2]);
+    assert!(p.latent_mean.is_nan() && p.latent_var.is_nan(), "{p:?}");
+    assert_eq!(grad.latent_mean.len(), 2);
+    assert!(g.predict(&[0.1, 0.2]).latent_mean.is_nan());
+    assert!(g.predict_with_gradient(&[0.1]).0.latent_mean.is_finite());
     assert!(build(&[0.3], 0.04, 0.0).is_ok());
     let refused = [
         ("two length scales", build(&[0.3, 0.3], 0.04, 1e-8)),
