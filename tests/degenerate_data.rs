@@ -258,13 +258,15 @@ fn the_jitter_escalates_tenfold_from_the_base_to_the_largest() {
 fn a_vhgp_from_bad_parts_is_refused_part_by_part() {
     let x = vec![vec![0.1], vec![0.5], vec![0.9]];
     let y = [1.0, 2.0, 1.5];
-    let se = |l: &[f64]| SquaredExponential::new(1.0, l.to_vec()).expect("a kernel");
+    let se =
+        |variance: f64, l: &[f64]| SquaredExponential::new(variance, l.to_vec()).expect("a kernel");
+    // k_f's variance differs from k_g's, so σ_f below is seen to be k_f's.
     let build = |kf: &[f64], kg: &[f64], lambda: &[f64], mu0: f64, jitter: f64| {
         Vhgp::from_parts(
             &x,
             &y,
-            se(kf),
-            se(kg),
+            se(2.25, kf),
+            se(1.0, kg),
             mu0,
             lambda.to_vec(),
             jitter,
@@ -274,25 +276,14 @@ fn a_vhgp_from_bad_parts_is_refused_part_by_part() {
     let good = [0.5, 0.6, 0.7];
     let v = build(&[0.3], &[0.4], &good, -2.0, 1e-8).expect("good parts");
     // It reports back the parts it was built from.
-    assert_eq!(v.kf(), &se(&[0.3]));
-    assert_eq!(v.kg(), &se(&[0.4]));
+    assert_eq!(v.kf(), &se(2.25, &[0.3]));
+    assert_eq!(v.kg(), &se(1.0, &[0.4]));
     assert_eq!((v.mu0(), v.jitter()), (-2.0, 1e-8));
     assert_eq!(v.lambda(), &good);
     assert_eq!(v.targets(), &y);
     assert_eq!(v.priors(), &Priors::None);
     // σ_f, which scales EI's ξ, is k_f's, not k_g's or 1.
-    let kf = SquaredExponential::new(2.25, vec![0.3]).expect("a kernel");
-    let v = Vhgp::from_parts(
-        &x,
-        &y,
-        kf,
-        se(&[0.4]),
-        -2.0,
-        good.to_vec(),
-        1e-8,
-        Priors::None,
-    );
-    assert_eq!(v.expect("good parts").cost_signal_std(), 1.5);
+    assert_eq!(v.cost_signal_std(), 1.5);
     // No jitter at all is allowed: it is what a model file may hold.
     assert!(build(&[0.3], &[0.3], &good, -2.0, 0.0).is_ok());
     let refused = [
