@@ -280,3 +280,37 @@ fn bad_input_is_refused() {
         "2 log hyperparameters were given, the classifier has 3"
     );
 }
+
+/// The Laplace mode search converges wherever the fit's SLSQP can go, up
+/// to the box's largest latent variance, where on 100 coin-flip labels the
+/// mode's `|f̂|` passes 10 and a stopping rule that is not relative to
+/// `|f̂|` would ask Newton's method for more digits than round-off leaves
+/// (issue #21: the tolerance divided by `max |f̂|` instead of multiplied
+/// fails here on 4 of these 10 seeds).
+#[test]
+fn the_laplace_mode_converges_across_the_hyperparameter_box() {
+    let (lo, hi) = (-10.0, 7.0);
+    let (lengths_lo, lengths_hi) = (-5.298317366548036, 3.912023005428146);
+    let mut worst: f64 = 0.0;
+    for seed in 0..10 {
+        for dim in [1, 2] {
+            let (x, failed) = data(100, dim, seed, |_| 0.5);
+            for log_var in [lo, 0.0, 5.0, hi] {
+                for log_length in [lengths_lo, -3.5, -3.0, -2.5, -2.0, 0.0, lengths_hi] {
+                    let mut p = vec![log_var];
+                    p.extend(std::iter::repeat_n(log_length, dim));
+                    let c = Classifier::at(&x, &failed, &p)
+                        .unwrap_or_else(|e| panic!("seed {seed}, dim {dim}, {p:?}: {e}"));
+                    assert!(c.evidence().is_finite());
+                    for xi in &x {
+                        worst = worst.max(c.latent(xi).0.abs());
+                    }
+                }
+            }
+        }
+    }
+    assert!(
+        worst > 10.0,
+        "the scan reaches large modes: max |f̂| {worst}"
+    );
+}

@@ -114,6 +114,11 @@ fn fall_rate(theta: f64) -> f64 {
 /// 40 trials of the synthetic robot: a fall costs 3 (± 0.1), a recovery
 /// 1.2 − θ (± 0.05).
 fn trials(seed: u64) -> (Vec<Vec<f64>>, Vec<f64>, Vec<bool>) {
+    trials_falling_at(seed, 3.0)
+}
+
+/// [`trials`] with falls that cost `fall_cost` (± 0.1).
+fn trials_falling_at(seed: u64, fall_cost: f64) -> (Vec<Vec<f64>>, Vec<f64>, Vec<bool>) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut x = Vec::new();
     let mut y = Vec::new();
@@ -123,14 +128,18 @@ fn trials(seed: u64) -> (Vec<Vec<f64>>, Vec<f64>, Vec<bool>) {
         let fell = rng.gen::<f64>() < fall_rate(t);
         let noise = (rng.gen::<f64>() - 0.5) * if fell { 0.35 } else { 0.17 };
         x.push(vec![t]);
-        y.push(if fell { 3.0 } else { 1.2 - t } + noise);
+        y.push(if fell { fall_cost } else { 1.2 - t } + noise);
         failed.push(fell);
     }
     (x, y, failed)
 }
 
 fn fitted(seed: u64) -> Model {
-    let (x, y, failed) = trials(seed);
+    fitted_falling_at(seed, 3.0)
+}
+
+fn fitted_falling_at(seed: u64, fall_cost: f64) -> Model {
+    let (x, y, failed) = trials_falling_at(seed, fall_cost);
     let mut rng = ChaCha8Rng::seed_from_u64(seed + 100);
     Model::fit_with_failures(
         None,
@@ -519,32 +528,53 @@ fn select_from_a_hand_kept_journal_models_the_penalized_failures_as_falls() {
 #[test]
 fn the_mixture_ei_is_the_predictives_its_gradient_checks_and_its_maximizer_beats_a_grid() {
     use vbo::acquisition::mixture::MixtureImprovement;
-    let model = fitted(1);
-    let failures = model.failures().expect("a failure part");
-    let ei = MixtureImprovement::new(&model, failures, 0.1, 80).expect("prepares");
+    // Falls costing 3 add nothing to the EI; falls costing about what a
+    // recovery does add a share that the log-sum of the two parts must
+    // carry (at least 5% of the EI at some z, measured by a brute-force
+    // integral of the failure's Gaussian).
     let rule = HermiteRule::new(80).expect("a rule");
     let mut g = [0.0];
     let mut worst = 0.0_f64;
-    for z in [0.02, 0.25, 0.5, 0.58, 0.8, 0.97] {
-        let ln = ei.ln_ei(&[z], &mut g);
-        // The value is the predictive's EI over the same bar (checked
-        // against a brute-force integral above).
-        let direct = model
-            .predict_mixture(&[z])
-            .expect("a mixture")
-            .expected_improvement(ei.bar(), &rule);
-        assert!(
-            (ln.exp() - direct).abs() <= 1e-12 * direct,
-            "z {z}: {} vs {direct}",
-            ln.exp()
+    for fall_cost in [3.0, 0.8] {
+        let model = fitted_falling_at(1, fall_cost);
+        let failures = model.failures().expect("a failure part");
+        let ei = MixtureImprovement::new(&model, failures, 0.1, 80).expect("prepares");
+        let mut largest_share = 0.0_f64;
+        for z in [0.02, 0.25, 0.5, 0.58, 0.8, 0.97] {
+            let ln = ei.ln_ei(&[z], &mut g);
+            // The value is the predictive's EI over the same bar (checked
+            // against a brute-force integral above).
+            let mixture = model.predict_mixture(&[z]).expect("a mixture");
+            let direct = mixture.expected_improvement(ei.bar(), &rule);
+            assert!(
+                (ln.exp() - direct).abs() <= 1e-12 * direct,
+                "falls at {fall_cost}, z {z}: {} vs {direct}",
+                ln.exp()
+            );
+            let fail = gaussian_integrals(mixture.failure.mean, mixture.failure.var, ei.bar())[2];
+            largest_share = largest_share.max(mixture.fail_probability * fail / direct);
+            let h = 1e-6;
+            let mut scratch = [0.0];
+            let fd =
+                (ei.ln_ei(&[z + h], &mut scratch) - ei.ln_ei(&[z - h], &mut scratch)) / (2.0 * h);
+            let error = (g[0] - fd).abs() / fd.abs().max(1e-2);
+            worst = worst.max(error);
+            assert!(
+                error <= 1e-5,
+                "falls at {fall_cost}, z {z}: ∂ ln EI {} vs {fd}",
+                g[0]
+            );
+        }
+        println!(
+            "falls at {fall_cost}: the failure part's largest share of the EI {largest_share:.3}"
         );
-        let h = 1e-6;
-        let mut scratch = [0.0];
-        let fd = (ei.ln_ei(&[z + h], &mut scratch) - ei.ln_ei(&[z - h], &mut scratch)) / (2.0 * h);
-        let error = (g[0] - fd).abs() / fd.abs().max(1e-2);
-        worst = worst.max(error);
-        assert!(error <= 1e-5, "z {z}: ∂ ln EI {} vs {fd}", g[0]);
+        if fall_cost < 1.0 {
+            assert!(largest_share >= 0.05, "share {largest_share}");
+        }
     }
+    let model = fitted(1);
+    let failures = model.failures().expect("a failure part");
+    let ei = MixtureImprovement::new(&model, failures, 0.1, 80).expect("prepares");
     let problem = Slsqp::new(vec![0.0], vec![1.0]).expect("a box");
     let (z, value) = ei
         .maximize(&problem, 25, &mut ChaCha8Rng::seed_from_u64(9))

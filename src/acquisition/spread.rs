@@ -88,3 +88,34 @@ impl Spread {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Where the predictive has no spread at all (a training point of a
+    /// noiseless model: `c*² = 0`, `exp(μ*) = 0`), `s* = 0` and its
+    /// gradient is taken as 0, as the latent std's is, not `0/0`.
+    #[test]
+    fn a_point_with_no_spread_has_a_zero_std_gradient() {
+        let p = Prediction {
+            latent_mean: 0.3,
+            latent_var: 0.0,
+            noise_log_mean: f64::NEG_INFINITY,
+            noise_log_var: 0.0,
+        };
+        let dp = PredictionGradient {
+            latent_mean: vec![0.5, -1.0],
+            latent_var: vec![0.0, 0.0],
+            noise_log_mean: vec![0.2, 0.1],
+            noise_log_var: vec![0.0, 0.0],
+        };
+        let (s, gradient) = std_with_gradient(&p, &dp);
+        assert_eq!(s, 0.0);
+        assert_eq!(gradient, vec![0.0, 0.0]);
+        let spread = Spread::with_gradient(&p, &dp);
+        assert_eq!((spread.noise_std, spread.latent_std), (0.0, 0.0));
+        assert_eq!(spread.d_noise_std, vec![0.0, 0.0]);
+        assert_eq!(spread.d_latent_std, vec![0.0, 0.0]);
+    }
+}

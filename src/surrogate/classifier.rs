@@ -399,3 +399,29 @@ impl Classifier {
         out
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The logistic and its log, on both branches, against the textbook
+    /// formulas where those do not overflow, and against their limits
+    /// (`σ → 0, 1`; `log σ(f) → f` as `f → −∞`, `→ −e^{−f}` as `f → ∞`)
+    /// where the textbook formulas give `inf / inf` or `−inf`.
+    #[test]
+    fn the_logistic_and_its_log_do_not_overflow() {
+        for f in [-30.0, -2.5, -1e-3, 0.0, 1e-3, 2.5, 30.0] {
+            let naive = 1.0 / (1.0 + f64::exp(-f));
+            assert!((sigmoid(f) - naive).abs() <= 1e-15, "σ({f})");
+            assert!(
+                (log_sigmoid(f) - naive.ln()).abs() <= 1e-14 * naive.ln().abs().max(1.0),
+                "log σ({f})"
+            );
+        }
+        assert_eq!(sigmoid(800.0), 1.0);
+        assert_eq!(sigmoid(-800.0), 0.0);
+        assert_eq!(log_sigmoid(-800.0), -800.0);
+        assert_eq!(log_sigmoid(800.0), 0.0);
+        assert!((log_sigmoid(40.0) + f64::exp(-40.0)).abs() <= 1e-30);
+    }
+}
