@@ -314,3 +314,65 @@ fn the_laplace_mode_converges_across_the_hyperparameter_box() {
         "the scan reaches large modes: max |f̂| {worst}"
     );
 }
+
+/// The hyperpriors, written out: `log σ² ~ N(1, 1)` and each `log ℓ ~
+/// N(0, s²)` with `e^{1.96 s} − e^{−1.96 s} = 20`, the paper's 95% width of
+/// 20 times the unit range (section III.C).
+fn hand_log_prior(p: &[f64]) -> (f64, Vec<f64>) {
+    let half_log_2pi = 0.5 * (2.0 * std::f64::consts::PI).ln();
+    let s = (10.0 + 101.0_f64.sqrt()).ln() / 1.959_963_984_540_054;
+    let mut value = -0.5 * (p[0] - 1.0).powi(2) - half_log_2pi;
+    let mut gradient = vec![-(p[0] - 1.0)];
+    for &l in &p[1..] {
+        value += -0.5 * (l / s).powi(2) - s.ln() - half_log_2pi;
+        gradient.push(-l / (s * s));
+    }
+    (value, gradient)
+}
+
+/// What the fit maximizes is the evidence plus [`hand_log_prior`], and the
+/// fitted hyperparameters are a stationary point of it: its central
+/// differences vanish there, where the priors' own gradient does not (so a
+/// prior added with the wrong sign or to the wrong parameter, in the value
+/// or in the gradient SLSQP follows, is seen).
+#[test]
+fn the_fit_maximizes_the_evidence_plus_the_documented_hyperpriors() {
+    let (x, failed) = data(30, 2, 5, |x| sigmoid(5.0 * (x[0] - 0.5)));
+    for p in POINTS {
+        let c = Classifier::at(&x, &failed, &p).expect("a classifier");
+        let (prior, _) = hand_log_prior(&p);
+        let got = c.evidence_with_priors() - c.evidence();
+        assert!(
+            (got - prior).abs() <= 1e-12 * prior.abs(),
+            "p {p:?}: {got} vs {prior}"
+        );
+    }
+    let (x, failed) = data(40, 1, 21, |x| sigmoid(6.0 * (x[0] - 0.5)));
+    let mut rng = ChaCha8Rng::seed_from_u64(22);
+    let c = Classifier::fit(&x, &failed, &FitSettings::default(), &mut rng).expect("fits");
+    let p = [
+        c.kernel().variance().ln(),
+        c.kernel().lengthscales()[0].ln(),
+    ];
+    let (_, prior_gradient) = hand_log_prior(&p);
+    let h = 1e-5;
+    for i in 0..2 {
+        let at = |delta: f64| {
+            let mut q = p;
+            q[i] += delta;
+            Classifier::at(&x, &failed, &q)
+                .expect("nearby")
+                .evidence_with_priors()
+        };
+        let fd = (at(h) - at(-h)) / (2.0 * h);
+        println!(
+            "p {p:?}: ∂{i} of the objective {fd:.2e}, of the priors {:.3}",
+            prior_gradient[i]
+        );
+        assert!(fd.abs() <= 1e-2, "∂{i}: {fd}");
+    }
+    assert!(
+        prior_gradient.iter().any(|g| g.abs() >= 0.1),
+        "the priors pull at the optimum: {prior_gradient:?}"
+    );
+}

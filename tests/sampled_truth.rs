@@ -95,7 +95,8 @@ fn the_pendulums_sampled_truth_is_the_statistics_of_its_episodes() {
     // The cells must differ for the best-cell check to mean anything.
     assert!(cells.iter().any(|c| c.2 > 1e-6), "some cell is noisy");
 
-    // The best cell per κ.
+    // The best cell per κ, one for each κ given.
+    assert_eq!(oracle.best().len(), KAPPAS.len());
     for (best, kappa) in oracle.best().iter().zip(KAPPAS) {
         assert_eq!(best.kappa, kappa);
         let (theta, risk) = cells
