@@ -535,8 +535,10 @@ fn the_mixture_ei_is_the_predictives_its_gradient_checks_and_its_maximizer_beats
     let rule = HermiteRule::new(80).expect("a rule");
     let mut g = [0.0];
     let mut worst = 0.0_f64;
-    for fall_cost in [3.0, 0.8] {
-        let model = fitted_falling_at(1, fall_cost);
+    // Seed 4's EI has a second, lower maximum at the box's corner θ = 1,
+    // which a start there would not leave.
+    for (seed, fall_cost) in [(1, 3.0), (1, 0.8), (4, 3.0)] {
+        let model = fitted_falling_at(seed, fall_cost);
         let failures = model.failures().expect("a failure part");
         let ei = MixtureImprovement::new(&model, failures, 0.1, 80).expect("prepares");
         let mut largest_share = 0.0_f64;
@@ -565,6 +567,23 @@ fn the_mixture_ei_is_the_predictives_its_gradient_checks_and_its_maximizer_beats
                 g[0]
             );
         }
+        // With no random restarts SLSQP starts from the evaluated policies
+        // that score best, failed ones included, and can only improve on them.
+        let evaluated_best = model
+            .x()
+            .iter()
+            .chain(failures.x())
+            .map(|t| ei.ln_ei(t, &mut g).exp())
+            .fold(f64::NEG_INFINITY, f64::max);
+        let (_, from_trials) = ei
+            .maximize(
+                &Slsqp::new(vec![0.0], vec![1.0]).expect("a box"),
+                0,
+                &mut ChaCha8Rng::seed_from_u64(9),
+            )
+            .expect("maximizes from the trials alone");
+        println!("seed {seed}, falls at {fall_cost}, from the trials alone: EI {from_trials:.6} (best trial {evaluated_best:.6})");
+        assert!(from_trials >= evaluated_best * (1.0 - 1e-12));
         println!(
             "falls at {fall_cost}: the failure part's largest share of the EI {largest_share:.3}"
         );
@@ -587,6 +606,10 @@ fn the_mixture_ei_is_the_predictives_its_gradient_checks_and_its_maximizer_beats
         z[0]
     );
     assert!(value >= grid_best * (1.0 - 1e-9));
+    // What it returns is a policy in the box and the EI there.
+    assert!((0.0..=1.0).contains(&z[0]), "{z:?}");
+    let there = ei.ln_ei(&z, &mut g).exp();
+    assert!((there - value).abs() <= 1e-12 * value, "{there} vs {value}");
     assert!(matches!(
         MixtureImprovement::new(&model, failures, f64::NAN, 80),
         Err(vbo::acquisition::AcquisitionError::InvalidSetting { .. })
