@@ -424,4 +424,23 @@ mod tests {
         assert_eq!(log_sigmoid(800.0), 0.0);
         assert!((log_sigmoid(40.0) + f64::exp(-40.0)).abs() <= 1e-30);
     }
+
+    /// With no latent spread the predictive is the logistic at the mean,
+    /// with `∂p/∂m = σ(1 − σ)` and `∂p/∂s = 0`: the limit the quadrature
+    /// reaches as `s → 0`.
+    #[test]
+    fn a_latent_without_spread_predicts_the_logistic_of_its_mean() {
+        let x = [vec![0.1], vec![0.5], vec![0.9]];
+        let c = Classifier::at(&x, &[false, true, false], &[0.0, -1.0]).expect("a classifier");
+        for mean in [-2.0, 0.0, 0.7] {
+            let [p, dp_dm, dp_ds] = c.predictive(mean, 0.0);
+            let s = sigmoid(mean);
+            assert_eq!([p, dp_dm, dp_ds], [s, s * (1.0 - s), 0.0]);
+            let [q, dq_dm, _] = c.predictive(mean, 1e-4);
+            assert!(
+                (q - p).abs() <= 1e-8 && (dq_dm - dp_dm).abs() <= 1e-8,
+                "{q} {dq_dm}"
+            );
+        }
+    }
 }
