@@ -789,3 +789,24 @@ fn a_run_with_failures_mixture_searches_and_selects_on_the_mixture() {
         "{refused}"
     );
 }
+
+/// What a failure costs is the sample mean and unbiased variance of the
+/// failed trials' costs; one failure has no spread, and none (or a
+/// non-finite cost) gives no failure cost at all.
+#[test]
+fn the_failure_cost_is_the_failed_trials_sample_moments() {
+    assert_eq!(
+        FailureCost::of(&[2.5]),
+        Some(FailureCost {
+            mean: 2.5,
+            var: 0.0
+        })
+    );
+    // (1, 2, 4): mean 7/3, squared deviations 16/9 + 1/9 + 25/9 over 2.
+    let three = FailureCost::of(&[1.0, 2.0, 4.0]).expect("three costs");
+    assert!((three.mean - 7.0 / 3.0).abs() <= 1e-15);
+    assert!((three.var - 7.0 / 3.0).abs() <= 1e-15);
+    assert_eq!(FailureCost::of(&[]), None);
+    assert_eq!(FailureCost::of(&[1.0, f64::NAN]), None);
+    assert_eq!(FailureCost::of(&[1.0, f64::INFINITY]), None);
+}

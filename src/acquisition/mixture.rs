@@ -274,3 +274,62 @@ pub fn select_mixture_cb<R: Rng + ?Sized>(
         })
         .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::surrogate::fit::FitSettings;
+    use crate::surrogate::model::SurrogateKind;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    /// The CB's gradient, which SLSQP follows, against central differences
+    /// of its value, for κ of both signs, where the mixture's std has a
+    /// gradient of its own (the moments' gradients are checked in
+    /// tests/mixture.rs; this checks how `cb` combines them).
+    #[test]
+    fn the_cb_gradient_matches_central_differences() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut x = Vec::new();
+        let mut y = Vec::new();
+        let mut failed = Vec::new();
+        for i in 0..30 {
+            let t = (f64::from(i) + rng.gen::<f64>()) / 30.0;
+            let fell = rng.gen::<f64>() < 1.0 / (1.0 + (-12.0 * (t - 0.55)).exp());
+            x.push(vec![t]);
+            y.push(if fell { 3.0 } else { 1.2 - t } + 0.1 * (rng.gen::<f64>() - 0.5));
+            failed.push(fell);
+        }
+        let model = Model::fit_with_failures(
+            None,
+            SurrogateKind::Vhgp,
+            vec!["theta".to_owned()],
+            &[(0.0, 1.0)],
+            Vec::new(),
+            &x,
+            &y,
+            &failed,
+            &FitSettings::default(),
+            &mut rng,
+        )
+        .expect("the mixture fits");
+        let failures = model.failures().expect("a failure part");
+        let mut g = [0.0];
+        let mut scratch = [0.0];
+        let h = 1e-6;
+        for kappa in [2.0, 0.5, -1.5] {
+            for z in [0.1, 0.4, 0.55, 0.7, 0.9] {
+                let value = cb(&model, failures, kappa, &[z], &mut g);
+                assert!(value.is_finite());
+                let fd = (cb(&model, failures, kappa, &[z + h], &mut scratch)
+                    - cb(&model, failures, kappa, &[z - h], &mut scratch))
+                    / (2.0 * h);
+                assert!(
+                    (g[0] - fd).abs() <= 1e-5 * fd.abs().max(1.0),
+                    "κ {kappa}, z {z}: {} vs {fd}",
+                    g[0]
+                );
+            }
+        }
+    }
+}
