@@ -810,3 +810,42 @@ fn the_failure_cost_is_the_failed_trials_sample_moments() {
     assert_eq!(FailureCost::of(&[1.0, f64::NAN]), None);
     assert_eq!(FailureCost::of(&[1.0, f64::INFINITY]), None);
 }
+
+/// The mixture's CB takes κ up to ±[`MAX_KAPPA`] inclusive, as eq. 19's
+/// CB does, and refuses a κ past it or not finite, naming it.
+///
+/// [`MAX_KAPPA`]: vbo::acquisition::MAX_KAPPA
+#[test]
+fn the_mixture_cb_takes_kappa_up_to_its_limit() {
+    use vbo::acquisition::{AcquisitionError, MAX_KAPPA};
+    let model = fitted(1);
+    let failures = model.failures().expect("a failure part");
+    let problem = Slsqp::new(vec![0.0], vec![1.0]).expect("a box");
+    let select = |kappa: f64| {
+        select_mixture_cb(
+            &model,
+            failures,
+            &problem,
+            &[kappa],
+            2,
+            &mut ChaCha8Rng::seed_from_u64(1),
+        )
+    };
+    for kappa in [MAX_KAPPA, -MAX_KAPPA] {
+        let chosen = select(kappa).expect("at the limit");
+        assert_eq!(chosen[0].kappa, kappa);
+    }
+    for kappa in [
+        MAX_KAPPA * (1.0 + 1e-15),
+        -MAX_KAPPA - 1.0,
+        f64::NAN,
+        f64::INFINITY,
+    ] {
+        match select(kappa) {
+            Err(AcquisitionError::KappaRange { kappa: got, .. }) => {
+                assert!(got.to_bits() == kappa.to_bits(), "{got} vs {kappa}")
+            }
+            other => panic!("κ = {kappa}: {other:?}"),
+        }
+    }
+}
