@@ -223,6 +223,20 @@ fn the_risk_averse_selection_avoids_falls_and_each_maximizes_its_cb() {
             "κ = {}: below the grid's best",
             s.kappa
         );
+        // ... and no further above it than a 2001-point grid can miss, and
+        // it is the CB of the prediction the selection reports.
+        assert!(
+            s.score <= grid_best + 1e-5,
+            "κ = {}: above the grid's best",
+            s.kappa
+        );
+        let cb = -(s.prediction.mean() + s.kappa * s.prediction.std());
+        assert!(
+            (s.score - cb).abs() <= 1e-12,
+            "κ = {}: {} vs {cb}",
+            s.kappa,
+            s.score
+        );
     }
     let (averse, seeking) = (&chosen[0], &chosen[1]);
     assert!(averse.prediction.fail_probability < 0.1);
