@@ -290,3 +290,43 @@ fn paired_differences_match_a_hand_pairing_by_seed() {
         );
     }
 }
+
+/// Tables written before the selection rules existed (no `rule` column,
+/// no noise and latent stds) still read: every row was eq. 19's CB, and
+/// the two stds read as 0.
+#[test]
+fn tables_from_before_the_selection_rules_read_as_eq19() {
+    use vbo::study::report::{read_csv, SummaryRecord};
+    let dir = tempfile::tempdir().expect("tempdir");
+    let metrics = dir.path().join("metrics.csv");
+    std::fs::write(
+        &metrics,
+        "scenario,method,seed,kappa,theta,true_mean,true_std,true_risk,best_risk,regret,\
+         pred_mean,pred_std,mean_error,std_error\n\
+         fig1,vbo,3,1.5,0.25,0.5,0.1,0.65,0.6,0.05,0.52,0.12,0.02,0.02\n",
+    )
+    .expect("writes");
+    let rows: Vec<SelectionRecord> = read_csv(&metrics).expect("an old metrics.csv reads");
+    assert_eq!(rows.len(), 1);
+    assert_eq!(rows[0].rule, "cb");
+    assert_eq!(
+        (rows[0].seed, rows[0].kappa, rows[0].regret),
+        (3, 1.5, 0.05)
+    );
+    assert_eq!(
+        (rows[0].pred_noise_std, rows[0].pred_latent_std),
+        (0.0, 0.0)
+    );
+    let summary = dir.path().join("summary.csv");
+    std::fs::write(
+        &summary,
+        "scenario,method,kappa,runs,regret_mean,regret_lo,regret_hi,regret_median,\
+         true_risk_mean,abs_mean_error,abs_std_error,final_simple_regret\n\
+         fig1,bo,-1.5,20,0.1,0.05,0.2,0.08,0.4,0.01,0.02,0.09\n",
+    )
+    .expect("writes");
+    let rows: Vec<SummaryRecord> = read_csv(&summary).expect("an old summary.csv reads");
+    assert_eq!(rows.len(), 1);
+    assert_eq!(rows[0].rule, "cb");
+    assert_eq!((rows[0].runs, rows[0].kappa), (20, -1.5));
+}
