@@ -330,3 +330,92 @@ fn tables_from_before_the_selection_rules_read_as_eq19() {
     assert_eq!(rows[0].rule, "cb");
     assert_eq!((rows[0].runs, rows[0].kappa), (20, -1.5));
 }
+
+/// Shards merge in any order into the canonical order that
+/// src/reference/files.md documents (scenario, method in `Method::ALL`'s
+/// order, seed, rule, κ in `KAPPAS`' order, trial), and the tables survive
+/// a write and a read unchanged.
+#[test]
+fn shards_merge_in_any_order_into_the_canonical_order() {
+    let whole = tables();
+    let position = |m: Method| Method::ALL.iter().position(|x| *x == m).expect("a method");
+    let rank = |k: f64| KAPPAS.iter().position(|x| *x == k).expect("a κ");
+    let run_keys: Vec<_> = whole
+        .runs
+        .iter()
+        .map(|r| (r.scenario.clone(), position(r.method), r.seed))
+        .collect();
+    assert!(run_keys.windows(2).all(|w| w[0] < w[1]), "runs in order");
+    let metric_keys: Vec<_> = whole
+        .metrics
+        .iter()
+        .map(|r| {
+            (
+                r.scenario.clone(),
+                position(r.method),
+                r.seed,
+                r.rule.clone(),
+                rank(r.kappa),
+            )
+        })
+        .collect();
+    assert!(
+        metric_keys.windows(2).all(|w| w[0] < w[1]),
+        "metrics in order"
+    );
+    let trial_keys: Vec<_> = whole
+        .convergence
+        .iter()
+        .map(|r| {
+            (
+                r.scenario.clone(),
+                position(r.method),
+                r.seed,
+                rank(r.kappa),
+                r.trial,
+            )
+        })
+        .collect();
+    assert!(
+        trial_keys.windows(2).all(|w| w[0] < w[1]),
+        "convergence in order"
+    );
+
+    // Two shards by seed parity, each in reverse, merged the wrong way round.
+    let shard = |odd: bool| {
+        let keep = |seed: u64| (seed % 2 == 1) == odd;
+        Tables {
+            runs: whole
+                .runs
+                .iter()
+                .rev()
+                .filter(|r| keep(r.seed))
+                .cloned()
+                .collect(),
+            metrics: whole
+                .metrics
+                .iter()
+                .rev()
+                .filter(|r| keep(r.seed))
+                .cloned()
+                .collect(),
+            convergence: whole
+                .convergence
+                .iter()
+                .rev()
+                .filter(|r| keep(r.seed))
+                .cloned()
+                .collect(),
+        }
+    };
+    let mut merged = shard(false);
+    merged.extend(shard(true));
+    assert_eq!(merged.runs.len(), whole.runs.len());
+    assert_ne!(merged, whole);
+    merged.sort();
+    assert_eq!(merged, whole);
+
+    let dir = tempfile::tempdir().expect("tempdir");
+    whole.write(dir.path()).expect("writes");
+    assert_eq!(Tables::read(dir.path()).expect("reads"), whole);
+}
