@@ -419,3 +419,103 @@ fn shards_merge_in_any_order_into_the_canonical_order() {
     whole.write(dir.path()).expect("writes");
     assert_eq!(Tables::read(dir.path()).expect("reads"), whole);
 }
+
+/// Every table of the Markdown report is well formed: a header, a
+/// separator row of `---` cells, and rows, all with the same number of
+/// cells (a table whose separator is short renders as plain text).
+#[test]
+fn every_markdown_table_is_well_formed() {
+    let t = tables();
+    let report = markdown(&summarize(&t), &t);
+    let lines: Vec<&str> = report.lines().collect();
+    let cells = |line: &str| line.matches('|').count() - 1;
+    let mut tables_seen = 0;
+    let mut i = 0;
+    while i < lines.len() {
+        if !lines[i].starts_with('|') {
+            i += 1;
+            continue;
+        }
+        let start = i;
+        while i < lines.len() && lines[i].starts_with('|') {
+            i += 1;
+        }
+        let table = &lines[start..i];
+        tables_seen += 1;
+        assert!(
+            table.len() >= 3,
+            "a header, a separator and a row: {table:?}"
+        );
+        let n = cells(table[0]);
+        assert_eq!(
+            table[1],
+            format!("|{}", "---|".repeat(n)),
+            "separator of {:?}",
+            table[0]
+        );
+        for row in table {
+            assert!(row.ends_with('|'), "{row}");
+            assert_eq!(cells(row), n, "{row} (header {:?})", table[0]);
+        }
+    }
+    assert!(tables_seen >= 8, "{tables_seen} tables");
+}
+
+/// Each scenario's section shows its own summary: the first table's cell
+/// for a method and κ is that row's mean regret and interval, and the
+/// error table has one row per summary row of that scenario and no other.
+#[test]
+fn each_section_shows_its_own_summary() {
+    use vbo::study::report::SummaryRecord;
+    let t = tables();
+    let summary = summarize(&t);
+    let report = markdown(&summary, &t);
+    for scenario in ["alpha", "beta"] {
+        let section = report
+            .split("## ")
+            .find(|s| s.starts_with(scenario))
+            .expect("a section");
+        let rows: Vec<&SummaryRecord> = summary.iter().filter(|s| s.scenario == scenario).collect();
+        for method in Method::ALL {
+            let line = section
+                .lines()
+                .find(|l| l.starts_with(&format!("| {} | ", method.name())))
+                .expect("a row in the first table");
+            let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+            for (i, k) in KAPPAS.iter().enumerate() {
+                let r = rows
+                    .iter()
+                    .find(|r| r.method == method && r.kappa == *k && r.rule == "cb")
+                    .expect("a summary row");
+                let want = format!(
+                    "{:.4} [{:.4}, {:.4}]",
+                    r.regret_mean, r.regret_lo, r.regret_hi
+                );
+                assert_eq!(cells[3 + i], want, "{scenario} {} κ = {k}", method.name());
+            }
+        }
+        let errors = section
+            .split("| method | rule | κ | mean abs error")
+            .nth(1)
+            .expect("an error table");
+        let shown: Vec<(String, String)> = errors
+            .lines()
+            .skip(2)
+            .take_while(|l| l.starts_with('|'))
+            .map(|l| {
+                let c: Vec<&str> = l.split('|').map(str::trim).collect();
+                (c[1].to_owned(), c[4].to_owned())
+            })
+            .collect();
+        let want: Vec<(String, String)> = rows
+            .iter()
+            .map(|r| {
+                (
+                    r.method.name().to_owned(),
+                    format!("{:.4}", r.abs_mean_error),
+                )
+            })
+            .collect();
+        assert_eq!(shown, want, "{scenario}");
+    }
+}
