@@ -519,3 +519,80 @@ fn each_section_shows_its_own_summary() {
         assert_eq!(shown, want, "{scenario}");
     }
 }
+
+/// A method that did not run on a scenario has no row there, and a second
+/// selection rule gets its table: its regret per κ, and the paired
+/// differences from eq. 19's (here `risk:1` costs 0.01·seed more on every
+/// seed: mean 0.04 over seeds 1–7, worse on all 7).
+#[test]
+fn the_report_follows_the_methods_and_rules_that_ran() {
+    let mut t = tables();
+    t.runs
+        .retain(|r| !(r.scenario == "beta" && r.method == Method::Random));
+    t.metrics
+        .retain(|r| !(r.scenario == "beta" && r.method == Method::Random));
+    t.convergence
+        .retain(|r| !(r.scenario == "beta" && r.method == Method::Random));
+    let extra: Vec<SelectionRecord> = t
+        .metrics
+        .iter()
+        .filter(|r| r.scenario == "alpha" && r.method == Method::Vbo)
+        .map(|r| {
+            let mut r = r.clone();
+            r.rule = "risk:1".into();
+            r.true_risk += 0.01 * r.seed as f64;
+            r.regret += 0.01 * r.seed as f64;
+            r
+        })
+        .collect();
+    t.metrics.extend(extra);
+    t.sort();
+    let summary = summarize(&t);
+    let report = markdown(&summary, &t);
+    let section = |name: &str| {
+        report
+            .split("## ")
+            .find(|s| s.starts_with(name))
+            .expect("a section")
+            .to_owned()
+    };
+    let (alpha, beta) = (section("alpha"), section("beta"));
+    assert!(alpha.lines().any(|l| l.starts_with("| random |")));
+    assert!(!beta.lines().any(|l| l.starts_with("| random |")), "{beta}");
+    assert!(!beta.contains("risk:1"));
+    let rule_row = alpha
+        .lines()
+        .find(|l| l.starts_with("| risk:1 − cb |"))
+        .expect("the paired rule row");
+    for cell in rule_row
+        .split('|')
+        .map(str::trim)
+        .skip(2)
+        .filter(|c| !c.is_empty())
+    {
+        assert!(cell.starts_with("+0.0400 ["), "{cell}");
+        assert!(cell.ends_with(", 0/7"), "{cell}");
+    }
+    let plain = alpha
+        .lines()
+        .find(|l| l.starts_with("| risk:1 |"))
+        .expect("the rule's own row");
+    for (cell, k) in plain.split('|').map(str::trim).skip(2).zip(KAPPAS) {
+        let r = summary
+            .iter()
+            .find(|s| {
+                s.scenario == "alpha"
+                    && s.method == Method::Vbo
+                    && s.rule == "risk:1"
+                    && s.kappa == k
+            })
+            .expect("a summary row");
+        assert_eq!(
+            cell,
+            format!(
+                "{:.4} [{:.4}, {:.4}]",
+                r.regret_mean, r.regret_lo, r.regret_hi
+            )
+        );
+    }
+}
