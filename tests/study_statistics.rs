@@ -546,6 +546,23 @@ fn the_report_follows_the_methods_and_rules_that_ran() {
         })
         .collect();
     t.metrics.extend(extra);
+    // On seeds 1 and 2 of alpha, bo selects what vbo does: a tie, which
+    // is not a seed vbo was better on.
+    let vbo_regret: Vec<(u64, f64, f64)> = t
+        .metrics
+        .iter()
+        .filter(|r| r.scenario == "alpha" && r.method == Method::Vbo && r.rule == "cb")
+        .map(|r| (r.seed, r.kappa, r.regret))
+        .collect();
+    for r in t.metrics.iter_mut() {
+        if r.scenario == "alpha" && r.method == Method::Bo && r.seed <= 2 {
+            let same = vbo_regret
+                .iter()
+                .find(|v| v.0 == r.seed && v.1 == r.kappa)
+                .expect("vbo ran");
+            r.regret = same.2;
+        }
+    }
     t.sort();
     let summary = summarize(&t);
     let report = markdown(&summary, &t);
@@ -560,6 +577,42 @@ fn the_report_follows_the_methods_and_rules_that_ran() {
     assert!(alpha.lines().any(|l| l.starts_with("| random |")));
     assert!(!beta.lines().any(|l| l.starts_with("| random |")), "{beta}");
     assert!(!beta.contains("risk:1"));
+    // VBO's paired table is against bo and random only, and its wins
+    // count the seeds where the difference is below zero, not at it.
+    let vbo_table = alpha
+        .split("Paired by seed: VBO's regret minus")
+        .nth(1)
+        .expect("VBO's paired table");
+    let vbo_rows: Vec<&str> = vbo_table
+        .lines()
+        .skip(4)
+        .take_while(|l| l.starts_with('|'))
+        .collect();
+    assert_eq!(vbo_rows.len(), 2, "{vbo_rows:?}");
+    assert!(vbo_rows[0].starts_with("| bo |") && vbo_rows[1].starts_with("| random |"));
+    for (cell, k) in vbo_rows[0].split('|').map(str::trim).skip(2).zip(KAPPAS) {
+        let regret = |m: Method, seed: u64| {
+            t.metrics
+                .iter()
+                .find(|r| {
+                    r.scenario == "alpha"
+                        && r.method == m
+                        && r.rule == "cb"
+                        && r.seed == seed
+                        && r.kappa == k
+                })
+                .map(|r| r.regret)
+        };
+        let diffs: Vec<f64> = (1..=7)
+            .filter_map(|seed| Some(regret(Method::Vbo, seed)? - regret(Method::Bo, seed)?))
+            .collect();
+        assert_eq!(diffs.iter().filter(|d| **d == 0.0).count(), 2);
+        let wins = diffs.iter().filter(|d| **d < 0.0).count();
+        assert!(
+            cell.ends_with(&format!(", {wins}/{}", diffs.len())),
+            "κ = {k}: {cell}"
+        );
+    }
     let rule_row = alpha
         .lines()
         .find(|l| l.starts_with("| risk:1 − cb |"))
