@@ -522,8 +522,9 @@ fn each_section_shows_its_own_summary() {
 
 /// A method that did not run on a scenario has no row there, and a second
 /// selection rule gets its table: its regret per κ, and the paired
-/// differences from eq. 19's (here `risk:1` costs 0.01·seed more on every
-/// seed: mean 0.04 over seeds 1–7, worse on all 7).
+/// differences from eq. 19's (here `risk:1` costs 0.01·(seed − 1) more:
+/// mean 0.03 over seeds 1–7, worse on 6, tied on seed 1, which counts as
+/// neither).
 #[test]
 fn the_report_follows_the_methods_and_rules_that_ran() {
     let mut t = tables();
@@ -540,8 +541,8 @@ fn the_report_follows_the_methods_and_rules_that_ran() {
         .map(|r| {
             let mut r = r.clone();
             r.rule = "risk:1".into();
-            r.true_risk += 0.01 * r.seed as f64;
-            r.regret += 0.01 * r.seed as f64;
+            r.true_risk += 0.01 * (r.seed - 1) as f64;
+            r.regret += 0.01 * (r.seed - 1) as f64;
             r
         })
         .collect();
@@ -623,8 +624,8 @@ fn the_report_follows_the_methods_and_rules_that_ran() {
         .skip(2)
         .filter(|c| !c.is_empty())
     {
-        assert!(cell.starts_with("+0.0400 ["), "{cell}");
-        assert!(cell.ends_with(", 0/7"), "{cell}");
+        assert!(cell.starts_with("+0.0300 ["), "{cell}");
+        assert!(cell.ends_with(", 0/6"), "{cell}");
     }
     let plain = alpha
         .lines()
