@@ -289,8 +289,9 @@ fn bad_input_is_refused() {
 /// fails here on 4 of these 10 seeds).
 #[test]
 fn the_laplace_mode_converges_across_the_hyperparameter_box() {
-    let (lo, hi) = (-10.0, 7.0);
-    let (lengths_lo, lengths_hi) = (-5.298317366548036, 3.912023005428146);
+    use vbo::surrogate::kernel::limits;
+    let (lo, hi) = limits::KF_LOG_VARIANCE;
+    let (lengths_lo, lengths_hi) = limits::LOG_LENGTHSCALE;
     let mut worst: f64 = 0.0;
     for seed in 0..10 {
         for dim in [1, 2] {
