@@ -5,7 +5,9 @@
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use vbo::surrogate::fit::{self, FitSettings, FlatFit, FLAT_EXPLAINED, NEARLY_AS_GOOD};
+use vbo::surrogate::fit::{
+    self, FitSettings, FlatAlternative, FlatFit, FLAT_EXPLAINED, NEARLY_AS_GOOD,
+};
 use vbo::surrogate::model::{Model, SurrogateKind};
 
 /// The 20 trials of `vbo run scenarios/fig1-synthetic-vbo.toml --seed 4`:
@@ -216,4 +218,31 @@ fn the_scenarios_flat_fit_reaches_the_optimizer() {
         let flat = model.flat_alternative().expect("a flat best fit");
         assert_eq!(flat.preferred, preferred, "{setting}");
     }
+}
+
+/// An alternative that polishing moved back below [`FLAT_EXPLAINED`] is
+/// flat too: the fit offers nothing rather than a "structured" optimum
+/// that explains nothing. No data set in the suite makes polishing do that
+/// (on seed 4 the alternative explains far more), so the rule is checked
+/// on its own, on both sides of the threshold.
+#[test]
+fn an_alternative_polished_back_to_flat_is_not_offered() {
+    assert_eq!(
+        FlatAlternative::offered(0.001, 0.5 * FLAT_EXPLAINED, 0.3, true),
+        None
+    );
+    assert_eq!(
+        FlatAlternative::offered(0.001, FLAT_EXPLAINED, 0.3, false),
+        Some(FlatAlternative {
+            flat_explained: 0.001,
+            structured_explained: FLAT_EXPLAINED,
+            gap: 0.3,
+            preferred: false,
+        })
+    );
+    let clear = FlatAlternative::offered(0.001, 0.4, 0.3, true);
+    assert_eq!(
+        clear.map(|a| (a.structured_explained, a.preferred)),
+        Some((0.4, true))
+    );
 }

@@ -105,6 +105,34 @@ fn the_moments_and_improvement_match_a_brute_force_integral() {
     println!("worst relative difference from the brute-force integrals: {worst:.2e}");
 }
 
+/// A prediction is usable only when both moments are finite: a failure
+/// cost of 1e157 against costs near 0 overflows the variance's
+/// `p (1 − p) (μ_fail − μ_ok)²` (to 2.5e313) while the mean (5e156) stays
+/// finite, so checking either moment alone would let it through.
+#[test]
+fn a_prediction_whose_variance_overflows_is_not_finite() {
+    let ok = OriginalPrediction {
+        mean: 0.2,
+        var: 0.01,
+        std: 0.1,
+        latent_mean: 0.2,
+        latent_var: 0.005,
+        noise_log_mean: 0.005_f64.ln(),
+        noise_log_var: 0.0,
+    };
+    let at = |fail_probability: f64, mean: f64| MixturePrediction {
+        fail_probability,
+        ok,
+        failure: FailureCost { mean, var: 0.0 },
+    };
+    let usable = at(0.5, 3.0);
+    assert!(usable.is_finite());
+    let overflowing = at(0.5, 1e157);
+    assert!(overflowing.mean().is_finite());
+    assert_eq!(overflowing.variance(), f64::INFINITY);
+    assert!(!overflowing.is_finite());
+}
+
 /// The true failure probability of the synthetic robot: falls beyond
 /// θ ≈ 0.55, where trials that do not fall are cheaper.
 fn fall_rate(theta: f64) -> f64 {

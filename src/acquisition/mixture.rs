@@ -259,7 +259,7 @@ pub fn select_mixture_cb<R: Rng + ?Sized>(
             let theta = model.from_model_space(&z);
             let prediction = model
                 .predict_mixture(&theta)
-                .filter(|p| p.mean().is_finite() && p.std().is_finite())
+                .filter(MixturePrediction::is_finite)
                 .ok_or_else(|| AcquisitionError::NonFinitePrediction {
                     quantity: "failure mixture",
                     at: z.clone(),
@@ -282,6 +282,46 @@ mod tests {
     use crate::surrogate::model::SurrogateKind;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
+
+    /// A failure cost so large that the mixture's variance overflows,
+    /// `p (1 − p) (μ_fail − μ_ok)² = ∞`, far from every trial, where the
+    /// mean stays finite and every gradient is exactly 0 (no kernel reaches
+    /// there): the moments are refused, not handed to SLSQP with an
+    /// infinite variance.
+    #[test]
+    fn moments_whose_variance_overflows_are_refused() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let x: Vec<Vec<f64>> = (0..16).map(|i| vec![f64::from(i) / 15.0]).collect();
+        let failed: Vec<bool> = (0..16).map(|i| i % 4 == 3).collect();
+        let y: Vec<f64> = x
+            .iter()
+            .zip(&failed)
+            .map(|(t, &fell)| if fell { 1e157 } else { (t[0] - 0.4).powi(2) })
+            .collect();
+        let model = Model::fit_with_failures(
+            None,
+            SurrogateKind::Vhgp,
+            vec!["theta".to_owned()],
+            &[(0.0, 1.0)],
+            Vec::new(),
+            &x,
+            &y,
+            &failed,
+            &FitSettings::default(),
+            &mut rng,
+        )
+        .expect("the mixture fits");
+        let failures = model.failures().expect("a failure part");
+        let far = [1e4];
+        let prediction = model
+            .predict_mixture(&model.from_model_space(&far))
+            .expect("a failure part");
+        assert!(prediction.mean().is_finite(), "{prediction:?}");
+        assert_eq!(prediction.variance(), f64::INFINITY, "{prediction:?}");
+        let (_, dp) = failures.classifier().probability_with_gradient(&far);
+        assert_eq!(dp, [0.0]);
+        assert_eq!(mixture_moments(&model, failures, &far), None);
+    }
 
     /// The CB's gradient, which SLSQP follows, against central differences
     /// of its value, for κ of both signs, where the mixture's std has a

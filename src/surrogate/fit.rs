@@ -115,6 +115,27 @@ pub struct FlatAlternative {
     pub preferred: bool,
 }
 
+impl FlatAlternative {
+    /// The report on a flat best fit whose mean explains `flat_explained`
+    /// of the costs' variance, with a polished alternative `gap` nats below
+    /// it that explains `structured_explained`; `None` when polishing moved
+    /// the alternative back to a flat optimum (below [`FLAT_EXPLAINED`]),
+    /// which leaves nothing to offer.
+    pub fn offered(
+        flat_explained: f64,
+        structured_explained: f64,
+        gap: f64,
+        preferred: bool,
+    ) -> Option<Self> {
+        (structured_explained >= FLAT_EXPLAINED).then_some(Self {
+            flat_explained,
+            structured_explained,
+            gap,
+            preferred,
+        })
+    }
+}
+
 impl std::fmt::Display for FlatAlternative {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let taken = if self.preferred {

@@ -84,6 +84,13 @@ impl MixturePrediction {
         self.variance().max(0.0).sqrt()
     }
 
+    /// Whether both moments are finite: a failure cost far from the other
+    /// costs can overflow the variance's `(μ_fail − μ_ok)²` while the mean
+    /// stays finite, and such a prediction cannot be selected or reported.
+    pub fn is_finite(&self) -> bool {
+        self.mean().is_finite() && self.std().is_finite()
+    }
+
     /// `E[max(J_best − J, 0)] = p EI_fail + (1 − p) EI_ok`: eq. 5 for the
     /// failure's Gaussian, eq. 12-13 on `rule`'s nodes for the rest.
     pub fn expected_improvement(&self, best: f64, rule: &HermiteRule) -> f64 {

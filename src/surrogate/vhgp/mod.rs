@@ -168,22 +168,16 @@ impl Vhgp {
         let Ok(alternative) = build(&structured.x) else {
             return Ok(fitted);
         };
-        // Polishing may have moved the alternative back to a flat optimum.
-        let structured_explained = alternative.explained();
-        if structured_explained < FLAT_EXPLAINED {
-            return Ok(fitted);
-        }
-        let flat_explained = fitted.explained();
         let preferred = settings.flat_fit == FlatFit::PreferStructure;
+        let Some(flat) =
+            FlatAlternative::offered(fitted.explained(), alternative.explained(), gap, preferred)
+        else {
+            return Ok(fitted);
+        };
         if preferred {
             fitted = alternative;
         }
-        fitted.flat = Some(Box::new(FlatAlternative {
-            flat_explained,
-            structured_explained,
-            gap,
-            preferred,
-        }));
+        fitted.flat = Some(Box::new(flat));
         Ok(fitted)
     }
 
