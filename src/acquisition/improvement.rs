@@ -422,3 +422,67 @@ pub fn log_gaussian_improvement(margin: f64, std: f64) -> GaussianImprovement {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `ln F(w) = −w² + ln f(μ* + s w)` with `f = m Φ(m/v) + v φ(m/v)`,
+    /// `v² = c² + e^g`, written out directly (no logarithms, no nodes).
+    fn ln_integrand(margin: f64, c2: f64, mu: f64, s: f64, w: f64) -> f64 {
+        let v = (c2 + (mu + s * w).exp()).sqrt();
+        let u = margin / v;
+        let cdf = 0.5 * libm::erfc(-u / SQRT_2);
+        let pdf = (-0.5 * u * u).exp() / (2.0 * std::f64::consts::PI).sqrt();
+        -w * w + (margin * cdf + v * pdf).ln()
+    }
+
+    /// The adaptive rule's centre is the mode of the integrand and its
+    /// width the Laplace width `√(2 / −(ln F)'')`, against a dense scan
+    /// refined by golden sections and a central second difference. Cases:
+    /// the improvement from the tail of the noise (`m < 0`), an ordinary
+    /// one, a far tail, and a nearly Gaussian one.
+    #[test]
+    fn the_centre_is_the_integrands_mode_and_the_width_its_laplace_width() {
+        let cases = [
+            (-0.5, 0.01, -4.0, SQRT_2 * 1.2),
+            (0.3, 0.05, -2.0, SQRT_2 * 0.5),
+            (-2.0, 1e-4, -6.0, SQRT_2 * 2.0),
+            (1.0, 0.2, 0.0, SQRT_2 * 0.1),
+        ];
+        for (m, c2, mu, s) in cases {
+            let f = |w: f64| ln_integrand(m, c2, mu, s, w);
+            let mut best = -8.0;
+            for i in 0..=16_000 {
+                let w = -8.0 + 1e-3 * f64::from(i);
+                if f(w) > f(best) {
+                    best = w;
+                }
+            }
+            let (mut lo, mut hi) = (best - 1e-3, best + 1e-3);
+            let ratio = 0.5 * (5.0_f64.sqrt() - 1.0);
+            while hi - lo > 1e-10 {
+                let a = hi - ratio * (hi - lo);
+                let b = lo + ratio * (hi - lo);
+                if f(a) > f(b) {
+                    hi = b;
+                } else {
+                    lo = a;
+                }
+            }
+            let mode = 0.5 * (lo + hi);
+            let h = 1e-4;
+            let second = (f(mode + h) - 2.0 * f(mode) + f(mode - h)) / (h * h);
+            let laplace = (2.0 / -second).sqrt().clamp(1e-3, 10.0);
+            let (centre, width) = laplace_centre(m, c2.ln(), mu, s);
+            assert!(
+                (centre - mode).abs() <= 1e-6,
+                "m {m}, c² {c2}: centre {centre} vs mode {mode}"
+            );
+            assert!(
+                (width - laplace).abs() <= 2e-6 * laplace,
+                "m {m}, c² {c2}: width {width} vs {laplace}"
+            );
+        }
+    }
+}
