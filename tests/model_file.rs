@@ -309,3 +309,28 @@ fn transforms_round_trip_and_map_the_bounds_to_the_unit_box() {
     let o = model.output_transform();
     assert!((model.predict(&theta).mean - (o.mean + o.std * p.mean())).abs() < 1e-9);
 }
+
+/// `vbo fit` without `--bounds` takes each column's range, and a column
+/// with one value a unit interval around it; `--bounds` text is `lo:hi`
+/// pairs, and a pair that is not two numbers is named in the error.
+#[test]
+fn bounds_come_from_the_data_or_from_lo_hi_text() {
+    use vbo::surrogate::model::{bounds_from_data, parse_bounds, ModelError};
+    let x = [
+        vec![1.0, 5.0, -3.0],
+        vec![3.0, 5.0, 2.0],
+        vec![2.0, 5.0, -7.5],
+    ];
+    assert_eq!(bounds_from_data(&x), [(1.0, 3.0), (4.5, 5.5), (-7.5, 2.0)]);
+    assert!(bounds_from_data(&[]).is_empty());
+    assert_eq!(
+        parse_bounds("0:1, -2.5 : 3e1").expect("two pairs"),
+        [(0.0, 1.0), (-2.5, 30.0)]
+    );
+    for (text, pair) in [("0:1,2", "2"), ("a:1", "a:1"), ("0:b,1:2", "0:b")] {
+        match parse_bounds(text) {
+            Err(ModelError::BoundsSyntax(p)) => assert_eq!(p, pair, "{text}"),
+            other => panic!("{text}: {other:?}"),
+        }
+    }
+}
