@@ -367,3 +367,87 @@ fn a_gp_from_bad_parts_is_refused_part_by_part() {
         );
     }
 }
+
+/// A parameter space that cannot be written or fitted is refused before
+/// any fit, with the error that names what is wrong: names that are blank,
+/// repeated or would break the CSV columns they head, a bound count that
+/// does not match the data, a box that is empty, unbounded or too wide to
+/// scale, and a constraint of the wrong length or with a non-finite
+/// coefficient.
+#[test]
+fn a_malformed_parameter_space_is_refused_by_name() {
+    use vbo::surrogate::model::LinearConstraint;
+    let x = vec![
+        vec![0.1, 0.2],
+        vec![0.5, 0.9],
+        vec![0.8, 0.4],
+        vec![0.3, 0.6],
+    ];
+    let y = [1.0, 2.0, 0.5, 1.5];
+    let ok_bounds = [(0.0, 1.0), (0.0, 1.0)];
+    let attempt = |names: &[&str], bounds: &[(f64, f64)], constraints: Vec<LinearConstraint>| {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        Model::fit(
+            SurrogateKind::Gp,
+            names.iter().map(|n| (*n).to_owned()).collect(),
+            bounds,
+            constraints,
+            &x,
+            &y,
+            &FitSettings::default(),
+            &mut rng,
+        )
+    };
+    attempt(&["a", "b"], &ok_bounds, Vec::new()).expect("a well-formed space fits");
+    for names in [
+        ["", "b"],
+        ["a", "  "],
+        ["a", "a"],
+        ["a,1", "b"],
+        ["a", "b\""],
+        ["a\nz", "b"],
+        ["a", "b\r"],
+    ] {
+        match attempt(&names, &ok_bounds, Vec::new()) {
+            Err(ModelError::BadName(name)) => assert!(names.contains(&name.as_str())),
+            other => panic!("{names:?}: {other:?}"),
+        }
+    }
+    match attempt(&["a", "b"], &ok_bounds[..1], Vec::new()) {
+        Err(ModelError::BoundCount { bounds: 1, dim: 2 }) => {}
+        other => panic!("one bound: {other:?}"),
+    }
+    for bad in [
+        (1.0, 0.0),
+        (f64::NEG_INFINITY, 1.0),
+        (0.0, f64::NAN),
+        (-1e308, 1e308),
+    ] {
+        match attempt(&["a", "b"], &[(0.0, 1.0), bad], Vec::new()) {
+            Err(ModelError::Bounds { name, lower, upper }) => {
+                assert_eq!(name, "b");
+                assert_eq!(lower.to_bits(), bad.0.to_bits());
+                assert_eq!(upper.to_bits(), bad.1.to_bits());
+            }
+            other => panic!("{bad:?}: {other:?}"),
+        }
+    }
+    let fine = LinearConstraint {
+        a: vec![1.0, -1.0],
+        b: 0.5,
+    };
+    for (a, b) in [
+        (vec![1.0], 0.0),
+        (vec![1.0, f64::NAN], 0.0),
+        (vec![1.0, 1.0], f64::INFINITY),
+    ] {
+        match attempt(
+            &["a", "b"],
+            &ok_bounds,
+            vec![fine.clone(), LinearConstraint { a, b }],
+        ) {
+            Err(ModelError::Constraint { index: 1, dim: 2 }) => {}
+            other => panic!("{other:?}"),
+        }
+    }
+}
