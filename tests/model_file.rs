@@ -334,3 +334,68 @@ fn bounds_come_from_the_data_or_from_lo_hi_text() {
         }
     }
 }
+
+/// A `model.json` whose values cannot make a model (edited by hand, or
+/// from another tool) is refused with the field named, never loaded to
+/// predict nonsense: transforms of the wrong length or with a scale that
+/// is not positive, kernels and priors that are not positive, a VHGP
+/// without its noise GP, a GP without its noise, priors under which the
+/// fitted bound is not finite.
+#[test]
+fn a_model_file_with_impossible_values_is_refused_by_field() {
+    use vbo::surrogate::model::ModelError;
+    use SurrogateKind::{Gp, Vhgp};
+    let edits = [
+        (Vhgp, "/input_transform/scale/0", "0", "input_transform"),
+        (Vhgp, "/input_transform/scale/1", "-1", "input_transform"),
+        (Vhgp, "/input_transform/offset", "[0.0]", "input_transform"),
+        (Vhgp, "/input_transform/scale", "[1.0]", "input_transform"),
+        (Vhgp, "/output_transform/std", "0", "output_transform"),
+        (Gp, "/output_transform/std", "-2", "output_transform"),
+        (Vhgp, "/kf/variance", "0", "kf needs"),
+        (Gp, "/kf/lengthscales/1", "-0.3", "kf needs"),
+        (Vhgp, "/kg/variance", "-1", "kg needs"),
+        (Vhgp, "/kg", "null", "needs kg"),
+        (Vhgp, "/mu0", "null", "needs mu0"),
+        (Vhgp, "/lambda", "null", "needs lambda"),
+        (Gp, "/noise_variance", "null", "needs noise_variance"),
+        (Vhgp, "/priors/kf_variance/std", "0", "priors.kf_variance"),
+        (
+            Vhgp,
+            "/priors/kf_lengthscale/std",
+            "-1",
+            "priors.kf_lengthscale",
+        ),
+        (Vhgp, "/priors/kg_variance/std", "0", "priors.kg_variance"),
+        (
+            Vhgp,
+            "/priors/kg_lengthscale/std",
+            "0",
+            "priors.kg_lengthscale",
+        ),
+        (Gp, "/priors/noise_level/std", "0", "priors.noise_level"),
+        (
+            Vhgp,
+            "/priors/kf_variance/mean",
+            "1e300",
+            "non-finite bound",
+        ),
+        (Gp, "/priors/noise_level/mean", "-1e300", "non-finite bound"),
+    ];
+    for kind in [Vhgp, Gp] {
+        let text = fit(kind, 3).to_json().expect("serializes");
+        Model::from_json(&text).expect("the unedited file loads");
+    }
+    for (kind, path, value, named) in edits {
+        let mut v: Value =
+            serde_json::from_str(&fit(kind, 3).to_json().expect("serializes")).expect("json");
+        *v.pointer_mut(path).unwrap_or_else(|| panic!("{path}")) =
+            serde_json::from_str(value).expect("a JSON value");
+        match Model::from_json(&v.to_string()) {
+            Err(ModelError::Inconsistent(message)) => {
+                assert!(message.contains(named), "{kind:?} {path}: {message}");
+            }
+            other => panic!("{kind:?} {path} = {value}: {other:?}"),
+        }
+    }
+}
