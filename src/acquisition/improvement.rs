@@ -437,6 +437,23 @@ mod tests {
         -w * w + (margin * cdf + v * pdf).ln()
     }
 
+    /// `K(t)` at the depth `mills_tail` picks against the same continued
+    /// fraction 5000 deep, over `t ∈ [5, 40]`: each depth band reaches the
+    /// documented 2e-16 relative, to the reference's own rounding (3e-16 is
+    /// the worst, at t = 5), where the next band's depth, used a band too
+    /// early, is off by 1e-14 to 1e-13.
+    #[test]
+    fn the_mills_tail_reaches_double_precision_in_every_depth_band() {
+        let deep = |t: f64| (1..=5000).rev().fold(0.0, |k, j| f64::from(j) / (t + k));
+        let mut worst = 0.0_f64;
+        for i in 0..=3500 {
+            let t = 5.0 + 0.01 * f64::from(i);
+            let e = (mills_tail(t) - deep(t)).abs() / deep(t);
+            worst = worst.max(e);
+        }
+        assert!(worst <= 5e-16, "worst relative error {worst:e}");
+    }
+
     /// The adaptive rule's centre is the mode of the integrand and its
     /// width the Laplace width `√(2 / −(ln F)'')`, against a dense scan
     /// refined by golden sections and a central second difference. Cases:
