@@ -190,6 +190,85 @@ fn log_psi_matches_a_brute_force_integral_deep_in_the_tail() {
     }
 }
 
+/// Noise so large that `e^{g*}` would overflow (μ* up to 800) and a latent
+/// variance near the top of the doubles (c*² = e^705): `ln EI` against the
+/// brute-force integral of eq. 12 with `e^{μ*/2}` (or `c*`) factored out,
+/// and its partials in μ*, σ*² and `ln c*²` against central differences.
+/// Nothing in the usual range reaches the nodes' `g ≥ 700` branch or the
+/// skipping bound's large-`f` side.
+#[test]
+fn ei_holds_where_the_noise_variance_overflows() {
+    let rule = HermiteRule::new(DEFAULT_NODES).expect("valid");
+    // (m, ln c*², μ*, σ*²) and the factored-out log scale.
+    let cases = [
+        (0.5, 0.01_f64.ln(), 100.0, 1.0_f64, 50.0),
+        (-3.0, 0.01_f64.ln(), 100.0, 4.0, 50.0),
+        (0.5, 0.01_f64.ln(), 800.0, 0.5, 400.0),
+        (2.0, 705.0, 702.0, 0.5, 352.5),
+        (-1.0, 705.0, 712.0, 1.5, 356.0),
+    ];
+    for (m, ln_c2, mu, s2, shift) in cases {
+        let s = s2.sqrt();
+        // v e^{−shift} and v ψ(m / v) e^{−shift}, without forming v.
+        let h = |y: f64| {
+            let g = mu + s * y;
+            let scaled = ((ln_c2 - 2.0 * shift).exp() + (g - 2.0 * shift).exp()).sqrt();
+            let u = m / (scaled * shift.exp());
+            scaled * psi_direct(u) * pdf(y)
+        };
+        let reference = shift + integrate(&h, -12.0, 12.0, 48, 1e-12).ln();
+        let ln_ei = |m: f64, ln_c2: f64, mu: f64, s2: f64| {
+            log_expected_improvement(m, ln_c2.exp(), mu, s2, &rule)
+        };
+        let at = ln_ei(m, ln_c2, mu, s2);
+        assert!(
+            (at.ln - reference).abs() <= 1e-12 * reference.abs(),
+            "(m {m}, ln c² {ln_c2}, μ* {mu}, σ*² {s2}): ln EI {} vs {reference}",
+            at.ln
+        );
+        let d = 1e-5;
+        let fd = [
+            (ln_ei(m, ln_c2, mu + d, s2).ln - ln_ei(m, ln_c2, mu - d, s2).ln) / (2.0 * d),
+            (ln_ei(m, ln_c2, mu, s2 + d).ln - ln_ei(m, ln_c2, mu, s2 - d).ln) / (2.0 * d),
+            (ln_ei(m, ln_c2 + d, mu, s2).ln - ln_ei(m, ln_c2 - d, mu, s2).ln) / (2.0 * d),
+        ];
+        // ∂/∂ ln c² = c² ∂/∂c², which stays O(1) where ∂/∂c² underflows.
+        let c2_term = if at.d_latent_var == 0.0 {
+            0.0
+        } else {
+            (at.d_latent_var.ln() + ln_c2).exp()
+        };
+        let analytic = [at.d_noise_log_mean, at.d_noise_log_var, c2_term];
+        for (k, (a, f)) in analytic.iter().zip(fd).enumerate() {
+            assert!(
+                (a - f).abs() <= 1e-6,
+                "(m {m}, ln c² {ln_c2}, μ* {mu}): partial {k} {a} vs {f}"
+            );
+        }
+    }
+}
+
+/// The one-node rule takes the noise at its median, `e^{μ*}`, whatever
+/// σ*²: the plug-in EI of eq. 5 with `s² = c*² + e^{μ*}` (the GP's EI
+/// uses it with σ*² = 0).
+#[test]
+fn the_point_rule_is_the_plug_in_ei() {
+    let point = HermiteRule::point();
+    for (m, c2, mu, s2) in [
+        (0.3, 0.05, -2.0, 1.5),
+        (-0.8, 0.2, -1.0, 0.7),
+        (1.0, 1e-3, -6.0, 0.0),
+    ] {
+        let s = (c2 + f64::exp(mu)).sqrt();
+        let plug_in = s * psi_direct(m / s);
+        let got = log_expected_improvement(m, c2, mu, s2, &point).value();
+        assert!(
+            (got - plug_in).abs() <= 1e-12 * plug_in,
+            "(m {m}, c² {c2}, μ* {mu}, σ*² {s2}): {got} vs {plug_in}"
+        );
+    }
+}
+
 #[test]
 fn ei_partials_match_finite_differences() {
     let rule = HermiteRule::new(DEFAULT_NODES).expect("valid");
