@@ -190,6 +190,72 @@ fn log_psi_matches_a_brute_force_integral_deep_in_the_tail() {
     }
 }
 
+/// `ln EI` of eq. 12 deep in the tail, where `EI` itself underflows: the
+/// integrand `v ψ(m / v) φ(y)` (g = μ* + σ* y) in logarithms, with `ln ψ`
+/// from [`psi`] (checked on its own above), integrated around its peak
+/// after factoring the peak out. Only the summation is left to compare.
+fn ln_ei_brute_force_in_logs(m: f64, c2: f64, mu: f64, s2: f64) -> f64 {
+    let s = s2.sqrt();
+    let ln_h = |y: f64| {
+        let v = (c2 + (mu + s * y).exp()).sqrt();
+        v.ln() + psi(m / v).ln - 0.5 * y * y - 0.918_938_533_204_672_8
+    };
+    let scan: Vec<(f64, f64)> = (0..=80_000)
+        .map(|i| {
+            let y = -200.0 + 0.005 * f64::from(i);
+            (y, ln_h(y))
+        })
+        .collect();
+    let peak = scan.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max);
+    // Where the integrand is within e^−60 of its peak, widened by a step.
+    let inside: Vec<f64> = scan
+        .iter()
+        .filter(|p| p.1 > peak - 60.0)
+        .map(|p| p.0)
+        .collect();
+    let (lo, hi) = (inside[0] - 0.005, inside[inside.len() - 1] + 0.005);
+    // Composite Simpson, 20000 panels.
+    let n = 20_000;
+    let step = (hi - lo) / f64::from(n);
+    let sum: f64 = (0..=n)
+        .map(|i| {
+            let weight = if i == 0 || i == n {
+                1.0
+            } else if i % 2 == 1 {
+                4.0
+            } else {
+                2.0
+            };
+            weight * (ln_h(lo + step * f64::from(i)) - peak).exp()
+        })
+        .sum();
+    peak + (sum * step / 3.0).ln()
+}
+
+/// Deep in the tail (u = m / v down to about −160 at μ*, `EI` from e^−85
+/// to e^−435) every node's improvement is known only in logarithms, and a
+/// node after the first can outweigh it: the log-sum-exp must rescale
+/// what it has summed. Against [`ln_ei_brute_force_in_logs`] to 1e-6 in
+/// `ln EI`, the default rule's accuracy.
+#[test]
+fn ln_ei_holds_deep_in_the_tail_where_ei_underflows() {
+    let rule = HermiteRule::new(DEFAULT_NODES).expect("valid");
+    for (m, c2, mu, s2) in [
+        (-3.0, 1e-4, -8.0, 0.05),
+        (-2.0, 1e-6, -10.0, 0.5),
+        (-5.0, 1e-4, -6.0, 0.2),
+        (-1.0, 1e-3, -9.0, 0.01),
+    ] {
+        let reference = ln_ei_brute_force_in_logs(m, c2, mu, s2);
+        let got = log_expected_improvement(m, c2, mu, s2, &rule).ln;
+        println!("(m {m}, c² {c2}, μ* {mu}, σ*² {s2}): ln EI {got:.10} vs {reference:.10}");
+        assert!(
+            (got - reference).abs() <= 1e-6,
+            "(m {m}, c² {c2}, μ* {mu}, σ*² {s2}): ln EI {got} vs {reference}"
+        );
+    }
+}
+
 /// Noise so large that `e^{g*}` would overflow (μ* up to 800) and a latent
 /// variance near the top of the doubles (c*² = e^705): `ln EI` against the
 /// brute-force integral of eq. 12 with `e^{μ*/2}` (or `c*`) factored out,
