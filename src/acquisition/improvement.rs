@@ -341,6 +341,12 @@ impl Node {
 /// The mode `ŵ` of `ln F(w) = −w² + ln f(μ* + s w)` (`s = √2 σ*`) by a few
 /// safeguarded Newton steps from 0, and the Laplace width
 /// `τ = √(2 / −(ln F)'')` there (1 where `ln F` is not concave).
+///
+/// Twenty steps of at most 2 reach `|ŵ| ≤ 40`. A mode beyond that needs
+/// `|u|` in the hundreds with a tiny `σ*²`, where `EI` underflows to 0
+/// anyway, and there `ln EI` comes out too low: at m = −10, c*² = 1e-4,
+/// μ* = −8, σ*² = 1e-4 it is −70100, where a brute-force integral gives
+/// −39370.
 fn laplace_centre(margin: f64, ln_c2: f64, mu: f64, s: f64) -> (f64, f64) {
     let mut w = 0.0;
     let mut second = -2.0;
