@@ -238,7 +238,17 @@ fn saved_and_loaded_model_predicts_the_same() {
         model.save(&path).expect("saves");
         let loaded = Model::load(&path).expect("loads");
         assert_eq!(loaded.kind(), kind);
+        assert_eq!(model.parameters(), ["t1", "t2"]);
+        assert_eq!(model.bounds(), BOUNDS);
+        assert_eq!(
+            model.constraints(),
+            [LinearConstraint {
+                a: vec![1.0, -1.0],
+                b: 0.5
+            }]
+        );
         assert_eq!(loaded.parameters(), model.parameters());
+        assert_eq!(loaded.bounds(), model.bounds());
         assert_eq!(loaded.constraints(), model.constraints());
         for theta in [[0.1, -1.0], [0.75, 0.5], [1.4, 2.9]] {
             assert_eq!(
