@@ -409,3 +409,33 @@ fn a_model_file_with_impossible_values_is_refused_by_field() {
         }
     }
 }
+
+/// The costs are standardized by their sample mean and their sample std
+/// with `n − 1` (recomputed here in two passes), and a constant cost by
+/// std 1, so that it still fits.
+#[test]
+fn the_output_transform_is_the_costs_sample_mean_and_std() {
+    let (x, y) = trials(1);
+    let n = y.len() as f64;
+    let mean = y.iter().sum::<f64>() / n;
+    let std = (y.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+    for kind in [SurrogateKind::Vhgp, SurrogateKind::Gp] {
+        let out = fit(kind, 2).output_transform();
+        assert!((out.mean - mean).abs() <= 1e-12 * mean.abs(), "{kind:?}");
+        assert!((out.std - std).abs() <= 1e-12 * std, "{kind:?}");
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let constant = Model::fit(
+        SurrogateKind::Gp,
+        vec!["t1".into(), "t2".into()],
+        &BOUNDS,
+        Vec::new(),
+        &x,
+        &vec![4.25; x.len()],
+        &FitSettings::default(),
+        &mut rng,
+    )
+    .expect("a constant cost fits");
+    assert_eq!(constant.output_transform().mean, 4.25);
+    assert_eq!(constant.output_transform().std, 1.0);
+}
