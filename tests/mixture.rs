@@ -337,6 +337,30 @@ fn bad_flags_are_refused() {
         fit(&almost_all),
         Err(ModelError::TooFewSuccesses { ok: 1, failed: 39 })
     ));
+    // Two trials that did not fail are enough for the cost model.
+    almost_all[1] = false;
+    let two = fit(&almost_all).expect("two successes fit");
+    assert_eq!(two.x().len(), 2);
+    assert_eq!(two.failures().map(|f| f.y().len()), Some(38));
+    // A failure part whose costs and policies do not pair up, or whose
+    // policies have the wrong length, is refused.
+    let v: serde_json::Value =
+        serde_json::from_str(&fitted(3).to_json().expect("serializes")).expect("json");
+    let mut short = v.clone();
+    short["failures"]["y"]
+        .as_array_mut()
+        .expect("failure costs")
+        .pop();
+    let mut ragged = v;
+    ragged["failures"]["x"][0] = serde_json::json!([0.5, 0.5]);
+    for edited in [short, ragged] {
+        match Model::from_json(&edited.to_string()) {
+            Err(ModelError::Inconsistent(message)) => {
+                assert!(message.contains("as many costs as policies"), "{message}");
+            }
+            other => panic!("{other:?}"),
+        }
+    }
     let text = fitted(3).to_json().expect("serializes");
     let broken = text.replacen(
         "\"kernel\": {\n      \"variance\": ",
