@@ -214,22 +214,7 @@ fn ln_ei_brute_force_in_logs(m: f64, c2: f64, mu: f64, s2: f64) -> f64 {
         .map(|p| p.0)
         .collect();
     let (lo, hi) = (inside[0] - 0.005, inside[inside.len() - 1] + 0.005);
-    // Composite Simpson, 20000 panels.
-    let n = 20_000;
-    let step = (hi - lo) / f64::from(n);
-    let sum: f64 = (0..=n)
-        .map(|i| {
-            let weight = if i == 0 || i == n {
-                1.0
-            } else if i % 2 == 1 {
-                4.0
-            } else {
-                2.0
-            };
-            weight * (ln_h(lo + step * f64::from(i)) - peak).exp()
-        })
-        .sum();
-    peak + (sum * step / 3.0).ln()
+    peak + support::simpson(lo, hi, 20_000, |y| (ln_h(y) - peak).exp()).ln()
 }
 
 /// Deep in the tail (u = m / v down to about −160 at μ*, `EI` from e^−85

@@ -5,8 +5,12 @@
 //! selection against a dense grid of the same model and against the
 //! known failure region; `model.json` round trips; bad input refused.
 
+#[allow(dead_code)]
+mod support;
+
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use support::simpson;
 use vbo::acquisition::mixture::{mixture_moments, select_mixture_cb};
 use vbo::acquisition::HermiteRule;
 use vbo::optim::Slsqp;
@@ -18,15 +22,6 @@ const SQRT_2PI: f64 = 2.506_628_274_631_000_7;
 
 fn normal(x: f64, mean: f64, var: f64) -> f64 {
     (-0.5 * (x - mean) * (x - mean) / var).exp() / (var.sqrt() * SQRT_2PI)
-}
-
-/// Composite Simpson of `f` over `[lo, hi]` in `n` (even) panels.
-fn simpson(lo: f64, hi: f64, n: usize, f: impl Fn(f64) -> f64) -> f64 {
-    let h = (hi - lo) / n as f64;
-    let inner: f64 = (1..n)
-        .map(|i| f(lo + h * i as f64) * if i % 2 == 1 { 4.0 } else { 2.0 })
-        .sum();
-    (f(lo) + inner + f(hi)) * h / 3.0
 }
 
 /// `[∫ J q, ∫ J² q, ∫ max(best − J, 0) q]` for `q = N(mean, var)`, the

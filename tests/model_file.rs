@@ -392,13 +392,18 @@ fn a_model_file_with_impossible_values_is_refused_by_field() {
         ),
         (Gp, "/priors/noise_level/mean", "-1e300", "non-finite bound"),
     ];
-    for kind in [Vhgp, Gp] {
+    let file = |kind: SurrogateKind| -> Value {
         let text = fit(kind, 3).to_json().expect("serializes");
         Model::from_json(&text).expect("the unedited file loads");
-    }
+        serde_json::from_str(&text).expect("json")
+    };
+    let (vhgp, gp) = (file(Vhgp), file(Gp));
     for (kind, path, value, named) in edits {
-        let mut v: Value =
-            serde_json::from_str(&fit(kind, 3).to_json().expect("serializes")).expect("json");
+        let mut v = if kind == Vhgp {
+            vhgp.clone()
+        } else {
+            gp.clone()
+        };
         *v.pointer_mut(path).unwrap_or_else(|| panic!("{path}")) =
             serde_json::from_str(value).expect("a JSON value");
         match Model::from_json(&v.to_string()) {

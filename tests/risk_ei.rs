@@ -66,20 +66,7 @@ fn brute_force(z: f64, kappa: f64, xi: f64) -> f64 {
         hi > lo,
         "z {z}: the bar {bar} is beyond the integration range"
     );
-    let width = (hi - lo) / n as f64;
-    let sum: f64 = (0..=n)
-        .map(|i| {
-            let weight = if i == 0 || i == n {
-                1.0
-            } else if i % 2 == 1 {
-                4.0
-            } else {
-                2.0
-            };
-            weight * h(lo + width * i as f64)
-        })
-        .sum();
-    sum * width / 3.0
+    support::simpson(lo, hi, n, h)
 }
 
 #[test]

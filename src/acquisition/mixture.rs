@@ -283,6 +283,28 @@ mod tests {
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
+    /// The VHGP mixture of one parameter θ ∈ [0, 1] fitted to the trials.
+    fn fit_on_unit_interval(
+        x: &[Vec<f64>],
+        y: &[f64],
+        failed: &[bool],
+        rng: &mut ChaCha8Rng,
+    ) -> Model {
+        Model::fit_with_failures(
+            None,
+            SurrogateKind::Vhgp,
+            vec!["theta".to_owned()],
+            &[(0.0, 1.0)],
+            Vec::new(),
+            x,
+            y,
+            failed,
+            &FitSettings::default(),
+            rng,
+        )
+        .expect("the mixture fits")
+    }
+
     /// A failure cost so large that the mixture's variance overflows,
     /// `p (1 − p) (μ_fail − μ_ok)² = ∞`, far from every trial, where the
     /// mean stays finite and every gradient is exactly 0 (no kernel reaches
@@ -298,19 +320,7 @@ mod tests {
             .zip(&failed)
             .map(|(t, &fell)| if fell { 1e157 } else { (t[0] - 0.4).powi(2) })
             .collect();
-        let model = Model::fit_with_failures(
-            None,
-            SurrogateKind::Vhgp,
-            vec!["theta".to_owned()],
-            &[(0.0, 1.0)],
-            Vec::new(),
-            &x,
-            &y,
-            &failed,
-            &FitSettings::default(),
-            &mut rng,
-        )
-        .expect("the mixture fits");
+        let model = fit_on_unit_interval(&x, &y, &failed, &mut rng);
         let failures = model.failures().expect("a failure part");
         let far = [1e4];
         let prediction = model
@@ -340,19 +350,7 @@ mod tests {
             y.push(if fell { 3.0 } else { 1.2 - t } + 0.1 * (rng.gen::<f64>() - 0.5));
             failed.push(fell);
         }
-        let model = Model::fit_with_failures(
-            None,
-            SurrogateKind::Vhgp,
-            vec!["theta".to_owned()],
-            &[(0.0, 1.0)],
-            Vec::new(),
-            &x,
-            &y,
-            &failed,
-            &FitSettings::default(),
-            &mut rng,
-        )
-        .expect("the mixture fits");
+        let model = fit_on_unit_interval(&x, &y, &failed, &mut rng);
         let failures = model.failures().expect("a failure part");
         let mut g = [0.0];
         let mut scratch = [0.0];

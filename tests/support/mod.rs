@@ -297,3 +297,12 @@ pub fn finite_difference(f: impl Fn(&[f64]) -> f64, z: &[f64], h: f64) -> Vec<f6
         })
         .collect()
 }
+
+/// Composite Simpson of `f` over `[lo, hi]` in `n` (even) panels.
+pub fn simpson(lo: f64, hi: f64, n: usize, f: impl Fn(f64) -> f64) -> f64 {
+    let h = (hi - lo) / n as f64;
+    let inner: f64 = (1..n)
+        .map(|i| f(lo + h * i as f64) * if i % 2 == 1 { 4.0 } else { 2.0 })
+        .sum();
+    (f(lo) + inner + f(hi)) * h / 3.0
+}
