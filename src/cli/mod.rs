@@ -20,6 +20,9 @@ mod run;
 mod simulate;
 mod study;
 
+#[cfg(test)]
+mod doc_commands;
+
 use std::path::PathBuf;
 
 use anyhow::Context;
