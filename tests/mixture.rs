@@ -910,3 +910,47 @@ fn the_mixture_cb_takes_kappa_up_to_its_limit() {
         }
     }
 }
+
+/// The study's `vbo-mixture` method is the scenario's search with
+/// `failures = "mixture"`: on a scenario that leaves the failures as noise,
+/// its journal is byte for byte that of `vbo run` of the same scenario with
+/// the setting written in, its model holds a failure part and its
+/// selections a fall probability, while the `vbo` method's do not.
+#[test]
+fn the_studys_vbo_mixture_method_runs_the_scenario_with_the_failure_mixture() {
+    use vbo::study::{self, Method, Settings};
+    let noise = MIXTURE_RUN.replace("failures = \"mixture\"\n", "");
+    assert_ne!(noise, MIXTURE_RUN);
+    let scenario = vbo::Scenario::parse(&noise, "noise.toml").expect("scenario");
+    let dir = tempfile::tempdir().expect("temp dir");
+    let settings = Settings {
+        seeds: vec![4],
+        methods: vec![Method::Vbo, Method::VboMixture],
+        truth: vbo::study::truth::TruthSettings::default(),
+        rules: vec![vbo::acquisition::SelectionRule::Cb],
+        workers: 1,
+    };
+    let outcome = study::run(&[scenario], &settings, dir.path(), None, &|_| {}).expect("study");
+    assert_eq!(outcome.ran, 2);
+    let folder = |method: &str| dir.path().join(format!("runs/mixture-run/{method}/seed4"));
+
+    let with_setting = vbo::Scenario::parse(MIXTURE_RUN, "mixture-run.toml").expect("scenario");
+    let direct = tempfile::tempdir().expect("temp dir");
+    run(&with_setting, direct.path(), false);
+    let journal = |d: &std::path::Path| std::fs::read(d.join("evaluations.csv")).expect("journal");
+    assert_eq!(journal(&folder("vbo-mixture")), journal(direct.path()));
+    assert_ne!(journal(&folder("vbo")), journal(direct.path()));
+
+    let mixture = Model::load(&folder("vbo-mixture").join("model.json")).expect("model");
+    assert!(mixture.failures().is_some());
+    let plain = Model::load(&folder("vbo").join("model.json")).expect("model");
+    assert!(plain.failures().is_none());
+    let header = |method: &str| {
+        let text = std::fs::read_to_string(folder(method).join("selections.csv")).expect("csv");
+        text.lines().next().expect("a header").to_owned()
+    };
+    assert!(header("vbo-mixture").ends_with(",fail_probability"));
+    assert!(!header("vbo").contains("fail_probability"));
+    let markdown = std::fs::read_to_string(dir.path().join("summary.md")).expect("summary.md");
+    assert!(markdown.contains("Paired by seed: vbo-mixture's regret minus the other method's"));
+}

@@ -68,7 +68,7 @@ fn small_scenarios() -> Vec<Scenario> {
 fn settings(seeds: std::ops::RangeInclusive<u64>) -> Settings {
     Settings {
         seeds: seeds.collect(),
-        methods: Method::ALL.to_vec(),
+        methods: vec![Method::Vbo, Method::VboPlus, Method::Bo, Method::Random],
         truth: TruthSettings {
             resolution: 3,
             grid_repeat: 4,

@@ -32,8 +32,9 @@ fn same_bootstrap(v: &[f64]) -> (f64, f64) {
     (means[50], means[1949])
 }
 
-/// Tables for two scenarios and the four methods over seeds 1..=7, with
-/// `vbo-plus` missing seeds 4 and 6, `bo` missing seed 3 and `random` run
+/// Tables for two scenarios and the five methods over seeds 1..=7, with
+/// `vbo-plus` missing seeds 4 and 6, `vbo-mixture` run on seeds 2, 3 and 6,
+/// `bo` missing seed 3 and `random` run
 /// on seeds 1..=4 only (so pairing by seed matters), and three convergence trials per run and κ.
 fn tables() -> Tables {
     let mut rng = ChaCha8Rng::seed_from_u64(77);
@@ -43,6 +44,7 @@ fn tables() -> Tables {
             let seeds: Vec<u64> = match method {
                 Method::Vbo => (1..=7).collect(),
                 Method::VboPlus => vec![1, 2, 3, 5, 7],
+                Method::VboMixture => vec![2, 3, 6],
                 Method::Bo => vec![1, 2, 4, 5, 6, 7],
                 Method::Random => (1..=4).collect(),
             };
@@ -119,7 +121,7 @@ fn hand_mean(v: &[f64]) -> f64 {
 fn summarize_recomputed_by_hand() {
     let t = tables();
     let summary = summarize(&t);
-    assert_eq!(summary.len(), 2 * 4 * KAPPAS.len());
+    assert_eq!(summary.len(), 2 * Method::ALL.len() * KAPPAS.len());
     let mut seen = BTreeMap::new();
     for s in &summary {
         let rows: Vec<&SelectionRecord> = t
@@ -181,6 +183,7 @@ fn summarize_recomputed_by_hand() {
         let expected = match s.method {
             Method::Vbo => 7,
             Method::VboPlus => 5,
+            Method::VboMixture => 3,
             Method::Bo => 6,
             Method::Random => 4,
         };

@@ -335,6 +335,13 @@ impl OptimizerSettings {
         settings
     }
 
+    /// The same settings with another treatment of failed trials.
+    pub fn with_failures(&self, failures: FailureModel) -> Self {
+        let mut settings = self.clone();
+        settings.surrogate.failures = failures;
+        settings
+    }
+
     /// The same settings with `preset`'s options applied over them (the
     /// phases' counts, the box and the failure policy stay).
     pub fn with_preset(&self, preset: Preset) -> Self {

@@ -15,6 +15,8 @@
 //! - `vbo`: the scenario's phases with the VHGP;
 //! - `vbo-plus`: VBO with what goes beyond the paper (issue #17), see
 //!   [`Method::VboPlus`];
+//! - `vbo-mixture`: VBO with falls modelled as falls (issue #17), see
+//!   [`Method::VboMixture`];
 //! - `bo`: the same phases with the homoscedastic GP (standard BO, GP-EI);
 //! - `random`: N uniformly random policies, then a VHGP fitted to them at
 //!   the end and the same CB selection (eq. 19) as VBO. So `random` differs
@@ -50,7 +52,7 @@ use serde::{Deserialize, Serialize};
 use crate::acquisition::SelectionRule;
 use crate::experiment::journal;
 use crate::experiment::{self, ExperimentError, RunOptions};
-use crate::optimizer::{self, Preset, RiskSelection, SurrogateKind};
+use crate::optimizer::{self, FailureModel, Preset, RiskSelection, SurrogateKind};
 use crate::scenario::{Report, Scenario};
 use crate::surrogate::model::Model;
 use report::{ConvergenceRecord, RunRecord, SelectionRecord, Tables};
@@ -63,7 +65,7 @@ pub const KAPPAS: [f64; 5] = [0.0, 1.5, 2.0, -1.5, -2.0];
 /// Why a study could not run or merge.
 #[derive(Debug, thiserror::Error)]
 pub enum StudyError {
-    #[error("unknown method {0:?} (known: vbo, vbo-plus, bo, random)")]
+    #[error("unknown method {0:?} (known: vbo, vbo-plus, vbo-mixture, bo, random)")]
     UnknownMethod(String),
     #[error("--seeds {text:?}: {reason}")]
     Seeds { text: String, reason: String },
@@ -106,18 +108,30 @@ pub enum Method {
     /// VBO with the options beyond the paper ([`Preset::VboPlus`]).
     #[serde(rename = "vbo-plus")]
     VboPlus,
+    /// VBO with the failure mixture in the search and the selections
+    /// (`[surrogate] failures = "mixture"`): on an objective that reports
+    /// falls (the uBot), the study's judge of that part.
+    #[serde(rename = "vbo-mixture")]
+    VboMixture,
     Bo,
     Random,
 }
 
 impl Method {
     /// Every method, in the canonical order.
-    pub const ALL: [Method; 4] = [Method::Vbo, Method::VboPlus, Method::Bo, Method::Random];
+    pub const ALL: [Method; 5] = [
+        Method::Vbo,
+        Method::VboPlus,
+        Method::VboMixture,
+        Method::Bo,
+        Method::Random,
+    ];
 
     pub fn name(&self) -> &'static str {
         match self {
             Method::Vbo => "vbo",
             Method::VboPlus => "vbo-plus",
+            Method::VboMixture => "vbo-mixture",
             Method::Bo => "bo",
             Method::Random => "random",
         }
@@ -139,6 +153,9 @@ impl Method {
             Method::VboPlus => settings
                 .with_surrogate_kind(SurrogateKind::Vhgp)
                 .with_preset(Preset::VboPlus),
+            Method::VboMixture => settings
+                .with_surrogate_kind(SurrogateKind::Vhgp)
+                .with_failures(FailureModel::Mixture),
             Method::Bo => settings.with_surrogate_kind(SurrogateKind::Gp),
             Method::Random => settings
                 .with_surrogate_kind(SurrogateKind::Vhgp)

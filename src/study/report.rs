@@ -359,13 +359,9 @@ pub fn markdown(summary: &[SummaryRecord], tables: &Tables) -> String {
             out.push_str(&format!(" {wall:.2} |\n"));
         }
         paired_markdown(&mut out, summary, &tables.metrics, scenario, Method::Vbo);
-        paired_markdown(
-            &mut out,
-            summary,
-            &tables.metrics,
-            scenario,
-            Method::VboPlus,
-        );
+        for base in [Method::VboPlus, Method::VboMixture] {
+            paired_markdown(&mut out, summary, &tables.metrics, scenario, base);
+        }
         rules_markdown(&mut out, summary, &tables.metrics, scenario);
         out.push_str("\n| method | rule | κ | mean abs error of predicted mean | mean abs error of predicted std | final simple regret |\n|---|---|---|---|---|---|\n");
         for r in summary.iter().filter(|s| s.scenario == scenario) {
@@ -385,8 +381,8 @@ pub fn markdown(summary: &[SummaryRecord], tables: &Tables) -> String {
 }
 
 /// The paired table of `base` against the other methods that ran on
-/// `scenario` (`vbo` against `bo` and `random`; `vbo-plus` against `vbo`,
-/// `bo` and `random`): `base`'s regret minus the other's per seed, its mean
+/// `scenario` (`vbo` against `bo` and `random`; `vbo-plus` and
+/// `vbo-mixture` against `vbo`, `bo` and `random`): `base`'s regret minus the other's per seed, its mean
 /// with a 95% bootstrap interval and the seeds `base` was better on.
 /// Nothing when `base` did not run.
 fn paired_markdown(
