@@ -362,6 +362,24 @@ fn a_killed_study_reruns_only_the_unfinished_runs() {
     let status = args(&uninterrupted).status().expect("runs");
     assert!(status.success());
     assert!(read(&out, "summary.csv") == read(&uninterrupted, "summary.csv"));
+
+    // A finished run scored against another true best (a folder from before
+    // the truth changed) is refused, not mixed into the tables.
+    let metrics = before[0].0.with_file_name("metrics.csv");
+    let text = std::fs::read_to_string(&metrics).expect("metrics");
+    let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
+    let column = lines[0]
+        .split(',')
+        .position(|h| h == "best_risk")
+        .expect("a best_risk column");
+    let mut fields: Vec<String> = lines[1].split(',').map(str::to_owned).collect();
+    fields[column] = "0.25".to_owned();
+    lines[1] = fields.join(",");
+    std::fs::write(&metrics, lines.join("\n") + "\n").expect("edit");
+    let stale = args(&out).output().expect("reruns");
+    assert!(!stale.status.success());
+    let log = String::from_utf8_lossy(&stale.stderr);
+    assert!(log.contains("scored against a true best of 0.25"), "{log}");
 }
 
 /// `vbo study --workers W` (issue #19's batching cost is measured this way):

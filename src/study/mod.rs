@@ -421,6 +421,33 @@ fn run_dir(out: &Path, job: &Job) -> PathBuf {
         .join(format!("seed{}", job.seed))
 }
 
+/// Refuses a finished run whose regrets were scored against another true
+/// best than `oracle`'s (a study folder from before the truth changed, as
+/// when the sampled truth began to respect the constraints): its stored
+/// regrets and convergence would be mixed with fresh ones.
+fn check_scored_against(
+    metrics: &[SelectionRecord],
+    oracle: &Oracle,
+    label: &str,
+) -> Result<(), StudyError> {
+    for row in metrics {
+        let best = oracle.best().iter().find(|b| b.kappa == row.kappa);
+        if best.is_none_or(|b| b.risk != row.best_risk) {
+            return Err(StudyError::Score {
+                run: label.to_owned(),
+                reason: format!(
+                    "it was scored against a true best of {} at κ = {}, and the truth now gives {}; \
+                     score the study again in a fresh --out",
+                    row.best_risk,
+                    row.kappa,
+                    best.map_or_else(|| "none".to_owned(), |b| b.risk.to_string()),
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
 /// Runs (or resumes, or reads back) one run and scores it; `true` when it
 /// had finished before.
 fn run_job(
@@ -430,17 +457,19 @@ fn run_job(
     dir: &Path,
 ) -> Result<(Tables, bool), StudyError> {
     let done = dir.join("run.csv");
+    let label = job.label();
     if done.exists() {
+        let metrics: Vec<SelectionRecord> = report::read_csv(&dir.join("metrics.csv"))?;
+        check_scored_against(&metrics, oracle, &label)?;
         return Ok((
             Tables {
                 runs: report::read_csv(&done)?,
-                metrics: report::read_csv(&dir.join("metrics.csv"))?,
+                metrics,
                 convergence: report::read_csv(&dir.join("convergence.csv"))?,
             },
             true,
         ));
     }
-    let label = job.label();
     let failed = |source: ExperimentError| StudyError::Run {
         run: label.clone(),
         source: Box::new(source),

@@ -8,9 +8,9 @@
 //!   grid over the scenario's box) refined by a compass search, independent
 //!   of every model and acquisition in the crate;
 //! - *sampled* (the pendulum, which has no closed form): the best per κ is
-//!   the best cell of a `vbo grid` file (K^D cells × R episodes, resumable,
-//!   cached in the study folder), and the truth at a policy is the sample
-//!   mean and std of `repeat` fresh episodes. Every such evaluation uses the
+//!   the best feasible cell of a `vbo grid` file (K^D cells × R episodes,
+//!   resumable, cached in the study folder), and the truth at a policy is
+//!   the sample mean and std of `repeat` fresh episodes. Every such evaluation uses the
 //!   same episode streams (common random numbers), so two methods' policies
 //!   are compared on the same draws of τ_max. A selection off the grid can
 //!   beat the best cell, so a sampled regret can be slightly negative.
@@ -21,6 +21,7 @@ use std::sync::Arc;
 use crate::experiment::grid::{self, GridError};
 use crate::objective::{Objective, Truth};
 use crate::scenario::Scenario;
+use crate::space::Space;
 
 use super::StudyError;
 
@@ -85,7 +86,7 @@ impl Default for TruthSettings {
 pub struct Best {
     pub kappa: f64,
     pub theta: Vec<f64>,
-    /// min over the box of mean + κ·std.
+    /// min over the box and constraints of mean + κ·std.
     pub risk: f64,
 }
 
@@ -166,25 +167,12 @@ impl Oracle {
         )
         .map_err(|e| failed(TruthError::Grid(e)))?;
         let cells = read_grid(&file, scenario.space().dim()).map_err(failed)?;
-        let best = kappas
-            .iter()
-            .map(|&kappa| {
-                cells
-                    .iter()
-                    .map(|(theta, t)| (theta, t.mean + kappa * t.std))
-                    .min_by(|a, b| a.1.total_cmp(&b.1))
-                    .map(|(theta, risk)| Best {
-                        kappa,
-                        theta: theta.clone(),
-                        risk,
-                    })
-                    .ok_or_else(|| {
-                        failed(TruthError::NoCells {
-                            path: file.display().to_string(),
-                        })
-                    })
-            })
-            .collect::<Result<_, _>>()?;
+        let best = sampled_best(scenario.space(), &cells, kappas).map_err(|e| match e {
+            TruthError::NoCells { .. } => failed(TruthError::NoCells {
+                path: file.display().to_string(),
+            }),
+            other => failed(other),
+        })?;
         Ok(Self {
             objective,
             source: Source::Sampled {
@@ -283,6 +271,42 @@ pub(crate) fn dense_best(
     })
 }
 
+/// For each κ, the grid cell of least `mean + κ·std` among those inside
+/// the scenario's box *and constraints*: a cell the optimizer may not
+/// select is no reference for its selections (the uBot's `θ_left ≤
+/// θ_right` cuts off the mirror-image cells, and the robot is not
+/// mirror-symmetric). `NoFeasiblePolicy` when no cell is feasible.
+fn sampled_best(
+    space: &Space,
+    cells: &[(Vec<f64>, Truth)],
+    kappas: &[f64],
+) -> Result<Vec<Best>, TruthError> {
+    if cells.is_empty() {
+        return Err(TruthError::NoCells {
+            path: String::new(),
+        });
+    }
+    let feasible: Vec<&(Vec<f64>, Truth)> = cells
+        .iter()
+        .filter(|(theta, _)| space.check_policy(theta).is_ok())
+        .collect();
+    kappas
+        .iter()
+        .map(|&kappa| {
+            feasible
+                .iter()
+                .map(|(theta, t)| (theta, t.mean + kappa * t.std))
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .map(|(theta, risk)| Best {
+                    kappa,
+                    theta: theta.clone(),
+                    risk,
+                })
+                .ok_or(TruthError::NoFeasiblePolicy)
+        })
+        .collect()
+}
+
 /// The policies, means and stds of a `vbo grid` file.
 fn read_grid(path: &Path, d: usize) -> Result<Vec<(Vec<f64>, Truth)>, TruthError> {
     let shown = || path.display().to_string();
@@ -339,6 +363,38 @@ mod tests {
         Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("scenarios")
             .join(name)
+    }
+
+    #[test]
+    fn the_sampled_best_is_the_best_feasible_cell() {
+        let space = Space::new(vec![
+            crate::Parameter::new("left", 0.0, 1.0),
+            crate::Parameter::new("right", 0.0, 1.0),
+        ])
+        .expect("space")
+        .with_constraint([("left", 1.0), ("right", -1.0)], 0.0)
+        .expect("left ≤ right");
+        let cell =
+            |left: f64, right: f64, mean: f64, std: f64| (vec![left, right], Truth { mean, std });
+        // The least cell of all, at κ = 0 and κ = 2, breaks left ≤ right.
+        let cells = vec![
+            cell(0.9, 0.1, 0.0, 0.0),
+            cell(0.1, 0.9, 1.0, 0.5),
+            cell(0.5, 0.5, 1.5, 0.0),
+        ];
+        let best = sampled_best(&space, &cells, &[0.0, 2.0]).expect("a feasible cell");
+        assert_eq!(best[0].theta, vec![0.1, 0.9]);
+        assert_eq!(best[0].risk, 1.0);
+        assert_eq!(best[1].theta, vec![0.5, 0.5]);
+        assert_eq!(best[1].risk, 1.5);
+        assert!(matches!(
+            sampled_best(&space, &cells[..1], &[0.0]),
+            Err(TruthError::NoFeasiblePolicy)
+        ));
+        assert!(matches!(
+            sampled_best(&space, &[], &[0.0]),
+            Err(TruthError::NoCells { .. })
+        ));
     }
 
     #[test]
