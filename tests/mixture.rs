@@ -142,6 +142,15 @@ fn trials(seed: u64) -> (Vec<Vec<f64>>, Vec<f64>, Vec<bool>) {
 
 /// [`trials`] with falls that cost `fall_cost` (± 0.1).
 fn trials_falling_at(seed: u64, fall_cost: f64) -> (Vec<Vec<f64>>, Vec<f64>, Vec<bool>) {
+    trials_falling_with(seed, fall_cost, 0.0)
+}
+
+/// [`trials`] with falls that cost `fall_cost + slope·θ` (± 0.1).
+fn trials_falling_with(
+    seed: u64,
+    fall_cost: f64,
+    slope: f64,
+) -> (Vec<Vec<f64>>, Vec<f64>, Vec<bool>) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut x = Vec::new();
     let mut y = Vec::new();
@@ -151,7 +160,7 @@ fn trials_falling_at(seed: u64, fall_cost: f64) -> (Vec<Vec<f64>>, Vec<f64>, Vec
         let fell = rng.gen::<f64>() < fall_rate(t);
         let noise = (rng.gen::<f64>() - 0.5) * if fell { 0.35 } else { 0.17 };
         x.push(vec![t]);
-        y.push(if fell { fall_cost } else { 1.2 - t } + noise);
+        y.push(if fell { fall_cost + slope * t } else { 1.2 - t } + noise);
         failed.push(fell);
     }
     (x, y, failed)
@@ -162,7 +171,11 @@ fn fitted(seed: u64) -> Model {
 }
 
 fn fitted_falling_at(seed: u64, fall_cost: f64) -> Model {
-    let (x, y, failed) = trials_falling_at(seed, fall_cost);
+    fitted_falling_with(seed, fall_cost, 0.0)
+}
+
+fn fitted_falling_with(seed: u64, fall_cost: f64, slope: f64) -> Model {
+    let (x, y, failed) = trials_falling_with(seed, fall_cost, slope);
     let mut rng = ChaCha8Rng::seed_from_u64(seed + 100);
     Model::fit_with_failures(
         None,
@@ -181,30 +194,80 @@ fn fitted_falling_at(seed: u64, fall_cost: f64) -> Model {
 
 #[test]
 fn the_moment_gradients_match_central_differences() {
-    let model = fitted(1);
-    let failures = model.failures().expect("a failure part");
     let mut worst = 0.0_f64;
-    for z in [0.05, 0.3, 0.5, 0.62, 0.9] {
-        let (_, _, d_mean, d_var) = mixture_moments(&model, failures, &[z]).expect("finite");
-        let h = 1e-6;
-        let at = |delta: f64| {
-            let (m, v, _, _) = mixture_moments(&model, failures, &[z + delta]).expect("finite");
-            (m, v)
-        };
-        let (up, down) = (at(h), at(-h));
-        let fd = [(up.0 - down.0) / (2.0 * h), (up.1 - down.1) / (2.0 * h)];
-        for (got, fd) in [d_mean[0], d_var[0]].into_iter().zip(fd) {
-            let error = (got - fd).abs() / fd.abs().max(1e-2);
-            worst = worst.max(error);
-            assert!(error <= 1e-5, "z {z}: {got} vs {fd}");
+    // Falls of one cost, and falls whose cost grows with θ (the failure
+    // cost's own gradients in the moments').
+    for model in [fitted(1), fitted_falling_with(1, 2.0, 2.0)] {
+        let failures = model.failures().expect("a failure part");
+        for z in [0.05, 0.3, 0.5, 0.62, 0.9] {
+            let (_, _, d_mean, d_var) = mixture_moments(&model, failures, &[z]).expect("finite");
+            let h = 1e-6;
+            let at = |delta: f64| {
+                let (m, v, _, _) = mixture_moments(&model, failures, &[z + delta]).expect("finite");
+                (m, v)
+            };
+            let (up, down) = (at(h), at(-h));
+            let fd = [(up.0 - down.0) / (2.0 * h), (up.1 - down.1) / (2.0 * h)];
+            for (got, fd) in [d_mean[0], d_var[0]].into_iter().zip(fd) {
+                let error = (got - fd).abs() / fd.abs().max(1e-2);
+                worst = worst.max(error);
+                assert!(error <= 1e-5, "z {z}: {got} vs {fd}");
+            }
+            // The moments are the model's own mixture prediction.
+            let m = model.predict_mixture(&[z]).expect("a mixture");
+            let (mean, var, _, _) = mixture_moments(&model, failures, &[z]).expect("finite");
+            assert!((m.mean() - mean).abs() <= 1e-12 * (1.0 + mean.abs()));
+            assert!((m.variance() - var).abs() <= 1e-12 * (1.0 + var));
         }
-        // The moments are the model's own mixture prediction.
-        let m = model.predict_mixture(&[z]).expect("a mixture");
-        let (mean, var, _, _) = mixture_moments(&model, failures, &[z]).expect("finite");
-        assert!((m.mean() - mean).abs() <= 1e-12 * (1.0 + mean.abs()));
-        assert!((m.variance() - var).abs() <= 1e-12 * (1.0 + var));
     }
     println!("worst relative gradient error: {worst:.2e}");
+}
+
+/// Falls whose cost grows with θ (2 + 2θ, ± 0.1) are priced where they
+/// happen: across the fall region the failure part predicts their cost
+/// within 0.1, where the failed trials' average (3.62) misses the far
+/// end's 3.9 by more than 0.25; its variance is at least the residual
+/// spread.
+#[test]
+fn a_failure_cost_that_follows_the_policy_is_priced_where_it_happens() {
+    let (x, y, failed) = trials_falling_with(1, 2.0, 2.0);
+    let model = fitted_falling_with(1, 2.0, 2.0);
+    let failures = model.failures().expect("a failure part");
+    let fell: Vec<f64> = y
+        .iter()
+        .zip(&failed)
+        .filter(|(_, &f)| f)
+        .map(|(&c, _)| c)
+        .collect();
+    let average = fell.iter().sum::<f64>() / fell.len() as f64;
+    println!(
+        "{} falls over θ ∈ [{:.2}, {:.2}], average cost {average:.3}",
+        fell.len(),
+        x.iter()
+            .zip(&failed)
+            .filter(|(_, &f)| f)
+            .map(|(t, _)| t[0])
+            .fold(f64::INFINITY, f64::min),
+        x.iter()
+            .zip(&failed)
+            .filter(|(_, &f)| f)
+            .map(|(t, _)| t[0])
+            .fold(f64::NEG_INFINITY, f64::max),
+    );
+    for theta in [0.6, 0.8, 0.95] {
+        let truth = 2.0 + 2.0 * theta;
+        let p = model.predict_mixture(&[theta]).expect("a mixture");
+        println!(
+            "θ {theta}: failure cost {:.3} ± {:.3} (true {truth:.3}), p {:.3}",
+            p.failure.mean,
+            p.failure.var.sqrt(),
+            p.fail_probability
+        );
+        assert!((p.failure.mean - truth).abs() < 0.1, "θ {theta}: {p:?}");
+        assert!(p.failure.var >= failures.cost().residual_var());
+    }
+    let far = 2.0 + 2.0 * 0.95;
+    assert!((average - far).abs() > 0.25, "{average} vs {far}");
 }
 
 #[test]
@@ -576,7 +639,7 @@ fn select_from_a_hand_kept_journal_models_the_penalized_failures_as_falls() {
     let failures = saved.failures().expect("a failure part");
     assert_eq!(failures.x().len(), failed.iter().filter(|&&f| f).count());
     assert_eq!(
-        failures.cost(),
+        failures.cost().at(&[0.5]),
         FailureCost {
             mean: 3.0,
             var: 0.0
@@ -598,8 +661,8 @@ fn the_mixture_ei_is_the_predictives_its_gradient_checks_and_its_maximizer_beats
     let mut worst = 0.0_f64;
     // Seed 4's EI has a second, lower maximum at the box's corner θ = 1,
     // which a start there would not leave.
-    for (seed, fall_cost) in [(1, 3.0), (1, 0.8), (4, 3.0)] {
-        let model = fitted_falling_at(seed, fall_cost);
+    for (seed, fall_cost, slope) in [(1, 3.0, 0.0), (1, 0.8, 0.0), (4, 3.0, 0.0), (1, 0.2, 1.0)] {
+        let model = fitted_falling_with(seed, fall_cost, slope);
         let failures = model.failures().expect("a failure part");
         let ei = MixtureImprovement::new(&model, failures, 0.1, 80).expect("prepares");
         let mut largest_share = 0.0_f64;
@@ -851,9 +914,10 @@ fn a_run_with_failures_mixture_searches_and_selects_on_the_mixture() {
     );
 }
 
-/// What a failure costs is the sample mean and unbiased variance of the
-/// failed trials' costs; one failure has no spread, and none (or a
-/// non-finite cost) gives no failure cost at all.
+/// The constant failure cost (too few failures for a regression) is the
+/// sample mean and unbiased variance of the failed trials' costs; one
+/// failure has no spread, and none (or a non-finite cost) gives no failure
+/// cost at all.
 #[test]
 fn the_failure_cost_is_the_failed_trials_sample_moments() {
     assert_eq!(

@@ -7,10 +7,12 @@
 //!
 //! The moments' gradient in the model-space input `z`, with `p` the
 //! classifier's probability, `g = μ_fail − μ_ok`:
-//! `∂E = ∂p g + (1 − p) ∂μ_ok`,
-//! `∂V = ∂p (v_fail − v_ok + (1 − 2p) g²) + (1 − p) ∂v_ok − 2 p (1 − p) g ∂μ_ok`,
+//! `∂E = ∂p g + p ∂μ_fail + (1 − p) ∂μ_ok`,
+//! `∂V = ∂p (v_fail − v_ok + (1 − 2p) g²) + p ∂v_fail + (1 − p) ∂v_ok
+//! + 2 p (1 − p) g (∂μ_fail − ∂μ_ok)`,
 //! where `μ_ok = m_y + s_y a*` and `v_ok = s_y² (c*² + e^{μ* + σ*²/2})`
-//! (the output transform `m_y`, `s_y`).
+//! (the output transform `m_y`, `s_y`), and `μ_fail`, `v_fail` are the
+//! failure cost's regression ([`crate::surrogate::failure_cost`]).
 
 use rand::Rng;
 
@@ -27,16 +29,14 @@ use crate::surrogate::model::{Failures, Model};
 /// (failed ones included), `σ_f` the cost kernel's signal std and `s_y`
 /// the output transform's std (so ξ means what it means for eq. 12).
 /// Maximized through `ln EI`, whose gradient in `z` is
-/// `(e^{L_f − ln EI} − e^{L_ok − ln EI}) ∂p + (1 − p) e^{L_ok − ln EI} ∂L_ok`,
-/// `L = ln EI` of each part (`L_f` does not depend on `z`).
+/// `(w_f − w_ok) ∂p + p w_f ∂L_f + (1 − p) w_ok ∂L_ok`, with `L = ln EI`
+/// of each part and `w = e^{L − ln EI}`.
 pub struct MixtureImprovement<'m> {
     model: &'m Model,
     failures: &'m Failures,
     rule: HermiteRule,
     /// `J_best + ξ σ_f s_y`.
     bar: f64,
-    /// `L_f = ln EI_fail`.
-    ln_fail: f64,
 }
 
 impl<'m> MixtureImprovement<'m> {
@@ -69,13 +69,11 @@ impl<'m> MixtureImprovement<'m> {
                 criterion: "the failure mixture's EI",
             })?;
         let bar = best + xi * sigma_f * model.output_transform().std;
-        let fail = failures.cost();
         Ok(Self {
             model,
             failures,
             rule: HermiteRule::new(nodes)?,
             bar,
-            ln_fail: log_gaussian_improvement(bar - fail.mean, fail.var.sqrt()).ln,
         })
     }
 
@@ -98,19 +96,28 @@ impl<'m> MixtureImprovement<'m> {
             pred.noise_log_var,
             &self.rule,
         );
-        let (a, b) = (p.ln() + self.ln_fail, (1.0 - p).ln() + ok.ln);
+        let (fail, d_mean_fail, d_var_fail) = self.failures.cost().at_with_gradient(z);
+        let std_fail = fail.var.max(0.0).sqrt();
+        let lf = log_gaussian_improvement(self.bar - fail.mean, std_fail);
+        let (a, b) = (p.ln() + lf.ln, (1.0 - p).ln() + ok.ln);
         let top = a.max(b);
         if !top.is_finite() {
             return f64::NAN;
         }
         let ln = top + ((a - top).exp() + (b - top).exp()).ln();
-        let (wf, wok) = ((self.ln_fail - ln).exp(), (ok.ln - ln).exp());
+        let (wf, wok) = ((lf.ln - ln).exp(), (ok.ln - ln).exp());
         for d in 0..z.len() {
             let d_ok = -ok.d_margin * out.std * grad.latent_mean[d]
                 + ok.d_latent_var * s2 * grad.latent_var[d]
                 + ok.d_noise_log_mean * grad.noise_log_mean[d]
                 + ok.d_noise_log_var * grad.noise_log_var[d];
-            g[d] = (wf - wok) * dp[d] + (1.0 - p) * wok * d_ok;
+            let d_std_fail = if std_fail > 0.0 {
+                d_var_fail[d] / (2.0 * std_fail)
+            } else {
+                0.0
+            };
+            let d_fail = -lf.d_margin * d_mean_fail[d] + lf.d_std * d_std_fail;
+            g[d] = (wf - wok) * dp[d] + p * wf * d_fail + (1.0 - p) * wok * d_ok;
         }
         ln
     }
@@ -180,7 +187,7 @@ pub fn mixture_moments(
     let e = pred.noise_variance();
     let mu_ok = out.mean + out.std * pred.latent_mean;
     let v_ok = s2 * (pred.latent_var + e);
-    let fail = failures.cost();
+    let (fail, d_mean_fail, d_var_fail) = failures.cost().at_with_gradient(z);
     let gap = fail.mean - mu_ok;
     let mean = p * fail.mean + (1.0 - p) * mu_ok;
     let var = p * fail.var + (1.0 - p) * v_ok + p * (1.0 - p) * gap * gap;
@@ -190,9 +197,11 @@ pub fn mixture_moments(
         let d_mu_ok = out.std * grad.latent_mean[d];
         let d_v_ok =
             s2 * (grad.latent_var[d] + e * (grad.noise_log_mean[d] + 0.5 * grad.noise_log_var[d]));
-        d_mean[d] = dp[d] * gap + (1.0 - p) * d_mu_ok;
-        d_var[d] = dp[d] * (fail.var - v_ok + (1.0 - 2.0 * p) * gap * gap) + (1.0 - p) * d_v_ok
-            - 2.0 * p * (1.0 - p) * gap * d_mu_ok;
+        d_mean[d] = dp[d] * gap + p * d_mean_fail[d] + (1.0 - p) * d_mu_ok;
+        d_var[d] = dp[d] * (fail.var - v_ok + (1.0 - 2.0 * p) * gap * gap)
+            + p * d_var_fail[d]
+            + (1.0 - p) * d_v_ok
+            + 2.0 * p * (1.0 - p) * gap * (d_mean_fail[d] - d_mu_ok);
     }
     let finite =
         mean.is_finite() && var.is_finite() && d_mean.iter().chain(&d_var).all(|v| v.is_finite());
@@ -334,8 +343,8 @@ mod tests {
     }
 
     /// The CB's gradient, which SLSQP follows, against central differences
-    /// of its value, for κ of both signs, where the mixture's std has a
-    /// gradient of its own (the moments' gradients are checked in
+    /// of its value, for κ of both signs, where the mixture's std (and the
+    /// falls' cost, `3 + 1.5θ`) has a gradient of its own (the moments' gradients are checked in
     /// tests/mixture.rs; this checks how `cb` combines them).
     #[test]
     fn the_cb_gradient_matches_central_differences() {
@@ -347,7 +356,7 @@ mod tests {
             let t = (f64::from(i) + rng.gen::<f64>()) / 30.0;
             let fell = rng.gen::<f64>() < 1.0 / (1.0 + (-12.0 * (t - 0.55)).exp());
             x.push(vec![t]);
-            y.push(if fell { 3.0 } else { 1.2 - t } + 0.1 * (rng.gen::<f64>() - 0.5));
+            y.push(if fell { 3.0 + 1.5 * t } else { 1.2 - t } + 0.1 * (rng.gen::<f64>() - 0.5));
             failed.push(fell);
         }
         let model = fit_on_unit_interval(&x, &y, &failed, &mut rng);

@@ -180,12 +180,18 @@ fn summarize(model: &Model) {
             .zip(&model.input_transform().scale)
             .map(|(l, s)| l * s)
             .collect();
+        let slopes: Vec<f64> = f.cost().weights()[1..]
+            .iter()
+            .zip(&model.input_transform().scale)
+            .map(|(w, s)| w / s)
+            .collect();
         eprintln!(
-            "failures: {} of {} trials failed, costing {:.6} ± {:.6}; the classifier's latent std {:.4}, length scales {}",
+            "failures: {} of {} trials failed, costing {:.6} on average (residual std {:.6}, per unit of each parameter {}); the classifier's latent std {:.4}, length scales {}",
             f.x().len(),
             f.x().len() + model.x().len(),
-            f.cost().mean,
-            f.cost().var.sqrt(),
+            f.cost().weights()[0],
+            f.cost().residual_var().sqrt(),
+            named(&slopes),
             kernel.variance().sqrt(),
             named(&scales)
         );

@@ -2,12 +2,13 @@
 //! whose trial fails with probability `p`.
 //!
 //! A trial at θ fails with probability `p(θ)` (a [`Classifier`]). A failed
-//! trial costs `J_fail ~ N(μ_fail, v_fail)`, the sample mean and variance
-//! of the failed trials' costs ([`FailureCost`]: for the uBot the h of
-//! eq. 21 plus the energy spent falling; for a hand-run failure its
-//! penalty, with `v_fail = 0`). A trial that does not fail costs what the
-//! cost model of the trials that did not fail predicts, `N(μ_ok, v_ok)`
-//! with `v_ok = c*² + E[r*]` (eq. 8-10). The predictive is the mixture of
+//! trial costs `J_fail ~ N(μ_fail(θ), v_fail(θ))`, a regression of the
+//! failed trials' costs on the policy ([`FailureCostModel`]: for the uBot
+//! the h of eq. 21 plus the energy spent falling, which follows the arm
+//! motion; for a hand-run failure its penalty, with `v_fail = 0`). A
+//! trial that does not fail costs what the cost model of the trials that
+//! did not fail predicts, `N(μ_ok, v_ok)` with `v_ok = c*² + E[r*]`
+//! (eq. 8-10). The predictive is the mixture of
 //! the two, whose moments follow from the laws of total expectation and
 //! variance:
 //!
@@ -24,12 +25,14 @@
 //! Everything here is in the user's cost units.
 //!
 //! [`Classifier`]: super::classifier::Classifier
+//! [`FailureCostModel`]: super::failure_cost::FailureCostModel
 
 use super::model::OriginalPrediction;
 use crate::acquisition::{log_expected_improvement, log_gaussian_improvement, HermiteRule};
 
-/// The cost of a failed trial: the sample mean and (unbiased) variance of
-/// the failed trials' costs, 0 for a single failure.
+/// The cost of a failed trial at one policy: its mean and variance. Also
+/// the constant cost of too few failures for a regression: their sample
+/// mean and (unbiased) variance, 0 for a single failure.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FailureCost {
     pub mean: f64,
@@ -61,7 +64,7 @@ pub struct MixturePrediction {
     pub fail_probability: f64,
     /// The cost model of the trials that did not fail, here.
     pub ok: OriginalPrediction,
-    /// What a failed trial costs.
+    /// What a failed trial costs here.
     pub failure: FailureCost,
 }
 

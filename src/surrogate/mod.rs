@@ -8,6 +8,7 @@
 pub mod believer;
 pub mod classifier;
 pub mod diagnostics;
+pub mod failure_cost;
 pub mod fit;
 pub mod gp;
 pub mod kernel;

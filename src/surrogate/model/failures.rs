@@ -8,6 +8,7 @@ use rand::Rng;
 
 use super::{fit, to_unit, Model, ModelError};
 use crate::surrogate::classifier::Classifier;
+use crate::surrogate::failure_cost::FailureCostModel;
 use crate::surrogate::fit::FitSettings;
 use crate::surrogate::mixture::{FailureCost, MixturePrediction};
 
@@ -21,7 +22,8 @@ pub struct Failures {
     /// `p(fail | z)`, fitted to the trials that did not fail (first) and
     /// the failed ones, in model space.
     classifier: Classifier,
-    cost: FailureCost,
+    /// What a failed trial costs, fitted to the failed ones in model space.
+    cost: FailureCostModel,
 }
 
 impl Failures {
@@ -39,9 +41,9 @@ impl Failures {
         &self.classifier
     }
 
-    /// The cost of a failed trial.
-    pub fn cost(&self) -> FailureCost {
-        self.cost
+    /// What a failed trial costs, at a model-space policy.
+    pub fn cost(&self) -> &FailureCostModel {
+        &self.cost
     }
 }
 
@@ -56,7 +58,7 @@ fn flags(ok: usize, failed: usize) -> Vec<bool> {
 impl Model {
     /// Fits the cost model of `kind` to the trials that did not fail and a
     /// GP classifier of failures to all of them (`failed[i]` flags trial
-    /// `i`); the failed trials' costs give [`FailureCost`]. Without a failed
+    /// `i`); the failed trials' costs give the [`FailureCostModel`]. Without a failed
     /// trial this is [`Model::fit_from`]. At least 2 trials must not have
     /// failed. `warm` starts the cost model ([`Model::fit_from`]).
     #[allow(clippy::too_many_arguments)]
@@ -89,7 +91,7 @@ impl Model {
         };
         let (x_ok, y_ok) = pick(false);
         let (x_fail, y_fail) = pick(true);
-        let Some(cost) = FailureCost::of(&y_fail) else {
+        if FailureCost::of(&y_fail).is_none() {
             return Model::fit_from(
                 warm,
                 kind,
@@ -121,6 +123,7 @@ impl Model {
         )?;
         let z = model.classifier_inputs(&x_fail);
         let classifier = Classifier::fit(&z, &flags(x_ok.len(), x_fail.len()), settings, rng)?;
+        let cost = model.failure_cost(&x_fail, &y_fail)?;
         model.failures = Some(Failures {
             x: x_fail,
             y: y_fail,
@@ -139,10 +142,20 @@ impl Model {
     /// failure part.
     pub fn predict_mixture(&self, theta: &[f64]) -> Option<MixturePrediction> {
         let failures = self.failures.as_ref()?;
+        let z = self.to_model_space(theta);
         Some(MixturePrediction {
-            fail_probability: failures.classifier.probability(&self.to_model_space(theta)),
+            fail_probability: failures.classifier.probability(&z),
             ok: self.predict(theta),
-            failure: failures.cost,
+            failure: failures.cost.at(&z),
+        })
+    }
+
+    /// The failure cost fitted to the failed trials `x` (original units)
+    /// and their costs.
+    fn failure_cost(&self, x: &[Vec<f64>], y: &[f64]) -> Result<FailureCostModel, ModelError> {
+        let z: Vec<Vec<f64>> = x.iter().map(|t| to_unit(&self.input, t)).collect();
+        FailureCostModel::fit(&z, y).ok_or_else(|| {
+            ModelError::Inconsistent("failures needs at least one finite cost".to_owned())
         })
     }
 
@@ -170,9 +183,7 @@ impl Model {
                 "failures needs as many costs as policies, each of {dim} parameters"
             )));
         }
-        let cost = FailureCost::of(&y).ok_or_else(|| {
-            ModelError::Inconsistent("failures needs at least one finite cost".to_owned())
-        })?;
+        let cost = self.failure_cost(&x, &y)?;
         let z = self.classifier_inputs(&x);
         let classifier = Classifier::at(&z, &flags(self.x.len(), x.len()), log_hyperparameters)?;
         self.failures = Some(Failures {
