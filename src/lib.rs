@@ -61,7 +61,7 @@
 //! | [`design`] | space-filling designs (a Latin hypercube) for the random phases |
 //! | [`durable`] | durable file replacement, whole or not at all (`model.json`, summaries) |
 //! | [`acquisition`] | EI (closed form and Gauss-Hermite, eq. 12-14), CB (eq. 19), the risk bound (noise vs ignorance), ERI, their maximization, CB on the failure mixture |
-//! | [`surrogate`] | the models: kernel, hyperpriors (eq. 18), GP, VHGP (eq. 1-10), fit, `model.json`, fit diagnostics (closed-form leave-one-out), the GP classifier of failures and the failure mixture |
+//! | [`surrogate`] | the models: kernel, hyperpriors (eq. 18), GP, VHGP (eq. 1-10), fit, `model.json`, fit diagnostics (closed-form leave-one-out), the GP classifier of failures, the failure cost regressed on the policy, and the failure mixture |
 //! | [`optimizer`] | [`OptimizerSettings`] and the ask/tell [`Optimizer`] (Algorithm 1) |
 //! | — core above, shell below — | |
 //! | [`objective`] | what a trial runs: the [`Objective`] trait, one file per kind |

@@ -11,8 +11,9 @@ mod support;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use support::simpson;
-use vbo::acquisition::mixture::{mixture_moments, select_mixture_cb};
+use vbo::acquisition::mixture::{mixture_moments, select_mixture};
 use vbo::acquisition::HermiteRule;
+use vbo::acquisition::SelectionRule;
 use vbo::optim::Slsqp;
 use vbo::surrogate::fit::FitSettings;
 use vbo::surrogate::mixture::{FailureCost, MixturePrediction};
@@ -270,6 +271,173 @@ fn a_failure_cost_that_follows_the_policy_is_priced_where_it_happens() {
     assert!((average - far).abs() > 0.25, "{average} vs {far}");
 }
 
+/// The mixture's variance split into risk and ignorance: the two add up
+/// to the mixture's variance; `q = E[σ(f)²]` matches a 4000-interval
+/// Simpson integral over the classifier's latent posterior; the ignorance
+/// matches a Monte Carlo variance of `E[J | latents] = π μ_fail + (1 − π) a`
+/// over independent draws of the latent `f`, the cost model's mean `a` and
+/// the failure regression's mean; every gradient matches central
+/// differences.
+#[test]
+fn the_risk_and_ignorance_of_the_mixture_add_up_match_a_direct_integral_and_their_gradients_check()
+{
+    use vbo::acquisition::mixture::mixture_spread;
+    let sigmoid = |f: f64| 1.0 / (1.0 + (-f).exp());
+    let mut worst = 0.0_f64;
+    for model in [fitted(1), fitted_falling_with(1, 2.0, 2.0)] {
+        let failures = model.failures().expect("a failure part");
+        for z in [0.05, 0.3, 0.5, 0.62, 0.9, 1.3] {
+            let s = mixture_spread(&model, failures, &[z]).expect("finite");
+            let (_, var, _, _) = mixture_moments(&model, failures, &[z]).expect("finite");
+            assert!(
+                (s.risk_var + s.ignorance_var - var).abs() <= 1e-12 * var,
+                "z {z}: {} + {} vs {var}",
+                s.risk_var,
+                s.ignorance_var
+            );
+            assert!(s.risk_var >= 0.0 && s.ignorance_var >= 0.0, "{s:?}");
+
+            let classifier = failures.classifier();
+            let (m, v) = classifier.latent(&[z]);
+            let sd = v.sqrt();
+            let density = |f: f64| (-0.5 * ((f - m) / sd).powi(2)).exp() / (sd * SQRT_2PI);
+            let q_direct = simpson(m - 10.0 * sd, m + 10.0 * sd, 4000, |f| {
+                sigmoid(f).powi(2) * density(f)
+            });
+            let ([p, q], _) = classifier
+                .probability_moments_with_gradient(&[z])
+                .expect("finite");
+            assert!((q - q_direct).abs() <= 1e-9, "z {z}: q {q} vs {q_direct}");
+
+            let ok = model.predict(&[z]);
+            let fail = failures.cost().at(&[z]);
+            let vw = fail.var - failures.cost().residual_var();
+            let mut rng = ChaCha8Rng::seed_from_u64(17);
+            let draws = 400_000;
+            let (mut sum, mut sum2) = (0.0, 0.0);
+            let gauss = |rng: &mut ChaCha8Rng| {
+                let (u, w): (f64, f64) = (rng.gen(), rng.gen());
+                (-2.0 * (1.0 - u).ln()).sqrt() * (2.0 * std::f64::consts::PI * w).cos()
+            };
+            for _ in 0..draws {
+                let pi = sigmoid(m + sd * gauss(&mut rng));
+                let a = ok.latent_mean + ok.latent_var.sqrt() * gauss(&mut rng);
+                let mu_fail = fail.mean + vw.max(0.0).sqrt() * gauss(&mut rng);
+                let e = pi * mu_fail + (1.0 - pi) * a;
+                sum += e;
+                sum2 += e * e;
+            }
+            let mc = sum2 / draws as f64 - (sum / draws as f64).powi(2);
+            println!(
+                "z {z}: p {p:.3}, risk var {:.4}, ignorance var {:.4} (Monte Carlo {mc:.4})",
+                s.risk_var, s.ignorance_var
+            );
+            assert!(
+                (s.ignorance_var - mc).abs() <= 0.02 * mc + 1e-6,
+                "z {z}: {} vs {mc}",
+                s.ignorance_var
+            );
+
+            let h = 1e-6;
+            let up = mixture_spread(&model, failures, &[z + h]).expect("finite");
+            let down = mixture_spread(&model, failures, &[z - h]).expect("finite");
+            for (got, fd) in [
+                (s.d_mean[0], (up.mean - down.mean) / (2.0 * h)),
+                (s.d_risk_var[0], (up.risk_var - down.risk_var) / (2.0 * h)),
+                (
+                    s.d_ignorance_var[0],
+                    (up.ignorance_var - down.ignorance_var) / (2.0 * h),
+                ),
+            ] {
+                let error = (got - fd).abs() / fd.abs().max(1e-2);
+                worst = worst.max(error);
+                assert!(error <= 1e-5, "z {z}: {got} vs {fd}");
+            }
+        }
+    }
+    println!("worst relative gradient error: {worst:.2e}");
+}
+
+/// Where no trial has been, the fall probability is unknown, not a coin.
+/// Trials on θ ≤ 0.5 of the box [0, 2], falling half the time on
+/// [0.2, 0.4] and one time in twenty elsewhere: eq. 19 at κ = −2 on the
+/// mixture selects beyond every trial, where part of the spread is
+/// ignorance, while the risk rule (λ = 1) selects the gamble the trials
+/// show. Each selection is the best of a 2001-point grid of its own score.
+#[test]
+fn the_risk_rule_on_the_mixture_gambles_where_the_trials_are_not_where_none_are() {
+    use vbo::acquisition::mixture::mixture_spread;
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let (mut x, mut y, mut failed) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..30 {
+        let t: f64 = 0.5 * rng.gen::<f64>();
+        let rate = if (0.2..0.4).contains(&t) { 0.5 } else { 0.05 };
+        let fell = rng.gen::<f64>() < rate;
+        x.push(vec![t]);
+        y.push(if fell { 3.0 } else { 1.0 } + 0.1 * (rng.gen::<f64>() - 0.5));
+        failed.push(fell);
+    }
+    let model = Model::fit_with_failures(
+        None,
+        SurrogateKind::Vhgp,
+        vec!["theta".to_owned()],
+        &[(0.0, 2.0)],
+        Vec::new(),
+        &x,
+        &y,
+        &failed,
+        &FitSettings::default(),
+        &mut ChaCha8Rng::seed_from_u64(3),
+    )
+    .expect("fits");
+    let failures = model.failures().expect("a failure part");
+    let select = |rule: SelectionRule| {
+        vbo::optimizer::select_by(&model, rule, &[-2.0], 25, &mut ChaCha8Rng::seed_from_u64(4))
+            .expect("selects")
+            .remove(0)
+    };
+    let cb = select(SelectionRule::Cb);
+    let risk = select(SelectionRule::Risk { ignorance: 1.0 });
+    for (name, s) in [("eq. 19", &cb), ("risk", &risk)] {
+        println!(
+            "{name}: θ {:.3}, mean {:.3}, std {:.3} (risk {:.3}, ignorance {:.3}), p {:.3}",
+            s.theta[0],
+            s.mean,
+            s.std,
+            s.noise_std,
+            s.latent_std,
+            s.fail_probability.unwrap_or(f64::NAN)
+        );
+    }
+    let last = x.iter().map(|t| t[0]).fold(f64::NEG_INFINITY, f64::max);
+    assert!(
+        cb.theta[0] > last + 0.2,
+        "eq. 19 at {:?}, last trial {last}",
+        cb.theta
+    );
+    assert!(
+        (0.2..=0.4).contains(&risk.theta[0]),
+        "risk at {:?}",
+        risk.theta
+    );
+    assert!(risk.latent_std < cb.latent_std);
+    // Each is its rule's maximum over a grid of the box.
+    let score = |t: f64, lambda: Option<f64>| {
+        let s = mixture_spread(&model, failures, &model.to_model_space(&[t])).expect("finite");
+        match lambda {
+            None => -(s.mean - 2.0 * (s.risk_var + s.ignorance_var).sqrt()),
+            Some(l) => -(s.mean - 2.0 * s.risk_var.sqrt()) - l * s.ignorance_var.sqrt(),
+        }
+    };
+    for (pick, lambda) in [(&cb, None), (&risk, Some(1.0))] {
+        let grid = (0..=2000)
+            .map(|i| score(2.0 * f64::from(i) / 2000.0, lambda))
+            .fold(f64::NEG_INFINITY, f64::max);
+        let at = score(pick.theta[0], lambda);
+        assert!(at >= grid - 1e-9, "λ {lambda:?}: {at} vs grid {grid}");
+    }
+}
+
 #[test]
 fn the_risk_averse_selection_avoids_falls_and_each_maximizes_its_cb() {
     let model = fitted(1);
@@ -282,8 +450,16 @@ fn the_risk_averse_selection_avoids_falls_and_each_maximizes_its_cb() {
     );
     let problem = Slsqp::new(vec![0.0], vec![1.0]).expect("a box");
     let mut rng = ChaCha8Rng::seed_from_u64(7);
-    let chosen =
-        select_mixture_cb(&model, failures, &problem, &[2.0, -2.0], 25, &mut rng).expect("selects");
+    let chosen = select_mixture(
+        &model,
+        failures,
+        &problem,
+        SelectionRule::Cb,
+        &[2.0, -2.0],
+        25,
+        &mut rng,
+    )
+    .expect("selects");
     for s in &chosen {
         let grid_best = (0..=2000)
             .map(|i| {
@@ -521,8 +697,21 @@ fn fit_predict_and_select_from_the_command_line() {
         "--ignorance",
         "1",
     ]);
-    assert!(!ignorance.status.success());
-    assert!(String::from_utf8_lossy(&ignorance.stderr).contains("failure mixture"));
+    // The risk rule splits the mixture's std into its risk and ignorance
+    // parts (`std² = noise_std² + latent_std²`).
+    assert!(
+        ignorance.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ignorance.stderr)
+    );
+    let split = rows(&String::from_utf8_lossy(&ignorance.stdout));
+    let column = |name: &str| {
+        let i = split[0].iter().position(|h| h == name).expect("a column");
+        split[1][i].parse::<f64>().expect("a number")
+    };
+    let (std, noise, latent) = (column("std"), column("noise_std"), column("latent_std"));
+    assert!((std * std - noise * noise - latent * latent).abs() <= 1e-9 * std * std);
+    assert!(column("fail_probability") < 0.5, "{split:?}");
 
     std::fs::write(&data, csv.replacen(",false\n", ",maybe\n", 1)).expect("writes");
     let bad = vbo(&[
@@ -868,7 +1057,8 @@ fn a_run_with_failures_mixture_searches_and_selects_on_the_mixture() {
     // the mixture fitted to the 16 trials before it.
     let (fitted, mut rng) = refit(&rows, 16, false);
     let f = fitted.failures().expect("a failure part");
-    let chosen = select_mixture_cb(&fitted, f, &problem, &[1.0], 5, &mut rng).expect("selects");
+    let chosen = select_mixture(&fitted, f, &problem, SelectionRule::Cb, &[1.0], 5, &mut rng)
+        .expect("selects");
     let trial_17: f64 = rows[17][2].parse().expect("x");
     assert_eq!(fitted.from_model_space(&chosen[0].z)[0], trial_17);
 
@@ -906,11 +1096,22 @@ fn a_run_with_failures_mixture_searches_and_selects_on_the_mixture() {
     let noise_journal =
         std::fs::read_to_string(other.path().join("evaluations.csv")).expect("journal");
     assert_ne!(noise_journal, journal);
+    // The risk rule selects on the same mixture: a run with it searches as
+    // this one did and its selections carry the fall probability.
     let with_risk = MIXTURE_RUN.replace("[report]\n", "[report]\nselection = \"risk\"\n");
-    let refused = vbo::Scenario::parse(&with_risk, "risk.toml").expect_err("refused");
+    let risk = vbo::Scenario::parse(&with_risk, "risk.toml").expect("parses");
+    let risk_dir = tempfile::tempdir().expect("temp dir");
+    run(&risk, risk_dir.path(), false);
+    let risk_journal =
+        std::fs::read_to_string(risk_dir.path().join("evaluations.csv")).expect("journal");
+    assert_eq!(risk_journal, journal);
+    let picks = std::fs::read_to_string(risk_dir.path().join("selections.csv")).expect("picks");
     assert!(
-        refused.to_string().contains("report.selection"),
-        "{refused}"
+        picks
+            .lines()
+            .next()
+            .is_some_and(|h| h.ends_with("fail_probability")),
+        "{picks}"
     );
 }
 
@@ -947,10 +1148,11 @@ fn the_mixture_cb_takes_kappa_up_to_its_limit() {
     let failures = model.failures().expect("a failure part");
     let problem = Slsqp::new(vec![0.0], vec![1.0]).expect("a box");
     let select = |kappa: f64| {
-        select_mixture_cb(
+        select_mixture(
             &model,
             failures,
             &problem,
+            SelectionRule::Cb,
             &[kappa],
             2,
             &mut ChaCha8Rng::seed_from_u64(1),

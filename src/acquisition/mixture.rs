@@ -5,6 +5,24 @@
 //! ([`crate::surrogate::mixture`]). A κ > 0 then pays for the chance of a
 //! fall as for any other spread, and a κ < 0 is drawn to it.
 //!
+//! Risk and ignorance in the mixture (issue #20's rule, for falls): with
+//! `q = E[π²]` of the fall probability `π = σ(f)` over the classifier's
+//! latent posterior, `φᵀCφ` the failure cost's parameter variance
+//! ([`crate::surrogate::failure_cost`]), `s²` its residual variance,
+//! `n²` a recovery's noise variance and `c²` the cost model's latent
+//! variance (each in cost units), the law of total variance over the
+//! latents (`f`, the cost latent, the regression's weights) splits
+//! `V[J]` into
+//!
+//! `V_ign = (q − p²) G + p² φᵀCφ + (1 − p)² c²`, what more trials would
+//! settle, and `V_risk = p s² + (1 − p) n² + (p − q) G`, the rest, with
+//! `G = (μ_fail − μ_ok)² + φᵀCφ + c²` and `p − q = E[π(1 − π)]`.
+//!
+//! Where no trial has been, `π` spreads over (0, 1): eq. 19's `p (1 − p)`
+//! term is large and rewards a κ < 0, but it is `q − p²`, ignorance.
+//! [`SelectionRule::Risk`] on a mixture maximizes
+//! `−(E[J] + κ √V_risk) − λ √V_ign`, as it does on a VHGP.
+//!
 //! The moments' gradient in the model-space input `z`, with `p` the
 //! classifier's probability, `g = μ_fail − μ_ok`:
 //! `∂E = ∂p g + p ∂μ_fail + (1 − p) ∂μ_ok`,
@@ -17,8 +35,8 @@
 use rand::Rng;
 
 use super::maximize::{best_starts, into_feasible, random_starts};
+use super::{check_ignorance, AcquisitionError, SelectionRule, MAX_KAPPA};
 use super::{log_expected_improvement, log_gaussian_improvement, HermiteRule};
-use super::{AcquisitionError, MAX_KAPPA};
 use crate::optim::{self, Slsqp};
 use crate::surrogate::mixture::MixturePrediction;
 use crate::surrogate::model::{Failures, Model};
@@ -159,7 +177,7 @@ fn feasible_trials(model: &Model, failures: &Failures, problem: &Slsqp) -> Vec<V
         .collect()
 }
 
-/// One selection of [`select_mixture_cb`].
+/// One selection of [`select_mixture`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct MixtureSelection {
     pub kappa: f64,
@@ -167,7 +185,8 @@ pub struct MixtureSelection {
     pub z: Vec<f64>,
     /// The mixture's predictive there (original units).
     pub prediction: MixturePrediction,
-    /// `CB = −E[J] − κ √V[J]` there.
+    /// What the rule scores there: `CB = −E[J] − κ √V[J]`, or the risk
+    /// bound.
     pub score: f64,
     /// How many starts failed.
     pub failed: usize,
@@ -222,14 +241,119 @@ fn cb(model: &Model, failures: &Failures, kappa: f64, z: &[f64], g: &mut [f64]) 
     -(mean + kappa * std)
 }
 
-/// For each κ, the policy maximizing the mixture's CB over `problem`
-/// (model space), from `restarts` uniformly random starts (the same for
-/// every κ) plus the [`BEST_STARTS`](super::BEST_STARTS) trials, failed ones included, that
+/// The mixture's mean and its variance split into risk and ignorance (see
+/// the module doc), each with its gradient in `z`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MixtureSpread {
+    pub mean: f64,
+    /// `V_risk`.
+    pub risk_var: f64,
+    /// `V_ign`.
+    pub ignorance_var: f64,
+    pub d_mean: Vec<f64>,
+    pub d_risk_var: Vec<f64>,
+    pub d_ignorance_var: Vec<f64>,
+}
+
+/// [`MixtureSpread`] at `z` (model space), or `None` where a part is not
+/// finite.
+pub fn mixture_spread(model: &Model, failures: &Failures, z: &[f64]) -> Option<MixtureSpread> {
+    let ([p, q], [dp, dq]) = failures.classifier().probability_moments_with_gradient(z)?;
+    let (pred, grad) = model.surrogate().predict_with_gradient(z);
+    let out = model.output_transform();
+    let s2y = out.std * out.std;
+    let e = pred.noise_variance();
+    let mu_ok = out.mean + out.std * pred.latent_mean;
+    let c2 = s2y * pred.latent_var;
+    let noise = s2y * e;
+    let cost = failures.cost();
+    let (fail, d_mean_fail, d_var_fail) = cost.at_with_gradient(z);
+    let s2 = cost.residual_var();
+    let vw = (fail.var - s2).max(0.0);
+    let gap = fail.mean - mu_ok;
+    let big_g = gap * gap + vw + c2;
+    let mut spread = MixtureSpread {
+        mean: p * fail.mean + (1.0 - p) * mu_ok,
+        risk_var: p * s2 + (1.0 - p) * noise + (p - q) * big_g,
+        ignorance_var: (q - p * p) * big_g + p * p * vw + (1.0 - p) * (1.0 - p) * c2,
+        d_mean: vec![0.0; z.len()],
+        d_risk_var: vec![0.0; z.len()],
+        d_ignorance_var: vec![0.0; z.len()],
+    };
+    for d in 0..z.len() {
+        let d_mu_ok = out.std * grad.latent_mean[d];
+        let d_c2 = s2y * grad.latent_var[d];
+        let d_noise = s2y * e * (grad.noise_log_mean[d] + 0.5 * grad.noise_log_var[d]);
+        let d_vw = d_var_fail[d];
+        let d_g = 2.0 * gap * (d_mean_fail[d] - d_mu_ok) + d_vw + d_c2;
+        spread.d_mean[d] = dp[d] * gap + p * d_mean_fail[d] + (1.0 - p) * d_mu_ok;
+        spread.d_risk_var[d] =
+            dp[d] * (s2 - noise) + (1.0 - p) * d_noise + (dp[d] - dq[d]) * big_g + (p - q) * d_g;
+        spread.d_ignorance_var[d] = (dq[d] - 2.0 * p * dp[d]) * big_g
+            + (q - p * p) * d_g
+            + 2.0 * p * dp[d] * vw
+            + p * p * d_vw
+            - 2.0 * (1.0 - p) * dp[d] * c2
+            + (1.0 - p) * (1.0 - p) * d_c2;
+    }
+    let finite = [spread.mean, spread.risk_var, spread.ignorance_var]
+        .iter()
+        .chain(&spread.d_mean)
+        .chain(&spread.d_risk_var)
+        .chain(&spread.d_ignorance_var)
+        .all(|v| v.is_finite());
+    finite.then_some(spread)
+}
+
+/// `−(E[J] + κ √V_risk) − λ √V_ign` at `z` and its gradient in `z` (`NaN`
+/// where the mixture is not finite).
+fn risk_bound(
+    model: &Model,
+    failures: &Failures,
+    kappa: f64,
+    ignorance: f64,
+    z: &[f64],
+    g: &mut [f64],
+) -> f64 {
+    let Some(s) = mixture_spread(model, failures, z) else {
+        return f64::NAN;
+    };
+    let risk = s.risk_var.max(0.0).sqrt();
+    let ign = s.ignorance_var.max(0.0).sqrt();
+    let d_std = |dv: f64, std: f64| if std > 0.0 { dv / (2.0 * std) } else { 0.0 };
+    for (d, g) in g.iter_mut().enumerate() {
+        *g = -(s.d_mean[d]
+            + kappa * d_std(s.d_risk_var[d], risk)
+            + ignorance * d_std(s.d_ignorance_var[d], ign));
+    }
+    -(s.mean + kappa * risk + ignorance * ign)
+}
+
+/// What `rule` scores at `z` on the mixture, with its gradient.
+fn score(
+    model: &Model,
+    failures: &Failures,
+    rule: SelectionRule,
+    kappa: f64,
+    z: &[f64],
+    g: &mut [f64],
+) -> f64 {
+    match rule {
+        SelectionRule::Cb => cb(model, failures, kappa, z, g),
+        SelectionRule::Risk { ignorance } => risk_bound(model, failures, kappa, ignorance, z, g),
+    }
+}
+
+/// For each κ, the policy maximizing `rule` on the mixture (eq. 19's CB,
+/// or the risk bound above) over `problem` (model space), from `restarts`
+/// uniformly random starts (the same for every κ) plus the
+/// [`BEST_STARTS`](super::BEST_STARTS) trials, failed ones included, that
 /// score best.
-pub fn select_mixture_cb<R: Rng + ?Sized>(
+pub fn select_mixture<R: Rng + ?Sized>(
     model: &Model,
     failures: &Failures,
     problem: &Slsqp,
+    rule: SelectionRule,
     kappas: &[f64],
     restarts: usize,
     rng: &mut R,
@@ -250,16 +374,21 @@ pub fn select_mixture_cb<R: Rng + ?Sized>(
             kappa,
         });
     }
+    if let SelectionRule::Risk { ignorance } = rule {
+        check_ignorance(ignorance)?;
+    }
     let random = random_starts(problem, restarts, rng)?;
     let trials = feasible_trials(model, failures, problem);
     let mut scratch = vec![0.0; problem.dim()];
     kappas
         .iter()
         .map(|&kappa| {
-            let mut starts = best_starts(&trials, |z| cb(model, failures, kappa, z, &mut scratch));
+            let mut starts = best_starts(&trials, |z| {
+                score(model, failures, rule, kappa, z, &mut scratch)
+            });
             starts.extend_from_slice(&random);
             let negated = |z: &[f64], g: &mut [f64]| {
-                let value = cb(model, failures, kappa, z, g);
+                let value = score(model, failures, rule, kappa, z, g);
                 g.iter_mut().for_each(|g| *g = -*g);
                 -value
             };
@@ -275,7 +404,12 @@ pub fn select_mixture_cb<R: Rng + ?Sized>(
                 })?;
             Ok(MixtureSelection {
                 kappa,
-                score: -(prediction.mean() + kappa * prediction.std()),
+                score: match rule {
+                    SelectionRule::Cb => -(prediction.mean() + kappa * prediction.std()),
+                    SelectionRule::Risk { .. } => {
+                        score(model, failures, rule, kappa, &z, &mut vec![0.0; z.len()])
+                    }
+                },
                 prediction,
                 z,
                 failed: outcome.failed,

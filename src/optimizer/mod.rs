@@ -64,8 +64,6 @@ pub enum BoError {
         #[source]
         source: ModelError,
     },
-    #[error("a model with a failure part selects by eq. 19 on its failure mixture only; the risk bound (--ignorance, selection = \"risk\") is not defined for it")]
-    MixtureRule,
 }
 
 /// Which purpose a random stream serves within one trial.
@@ -422,10 +420,11 @@ impl Optimizer {
                 .maximize(&problem, restarts, &mut rng)?
                 .0
         } else if let (Some(f), Criterion::Cb { kappa }) = (mixture, criterion) {
-            let chosen = acquisition::mixture::select_mixture_cb(
+            let chosen = acquisition::mixture::select_mixture(
                 model,
                 f,
                 &problem,
+                acquisition::SelectionRule::Cb,
                 &[kappa],
                 restarts,
                 &mut rng,

@@ -1,7 +1,7 @@
 //! The runtime risk adjustment on a fitted model (section III.B): for each
 //! κ the policy maximizing eq. 19's CB, or the risk bound that keeps noise
 //! and ignorance apart, in original units; on a model with a failure part,
-//! eq. 19 on its failure mixture. No new trials.
+//! either rule on its failure mixture. No new trials.
 
 use rand::Rng;
 
@@ -50,10 +50,7 @@ pub fn select_by<R: Rng + ?Sized>(
     rng: &mut R,
 ) -> Result<Vec<RiskSelection>, BoError> {
     if let Some(failures) = model.failures() {
-        if rule != SelectionRule::Cb {
-            return Err(BoError::MixtureRule);
-        }
-        return select_mixture(model, failures, kappas, restarts, rng);
+        return select_mixture(model, failures, rule, kappas, restarts, rng);
     }
     let chosen = acquisition::select_by(
         model.surrogate(),
@@ -99,22 +96,26 @@ fn in_box(model: &Model, z: &[f64]) -> Vec<f64> {
         .collect()
 }
 
-/// [`select_by`] on a model with a failure part: eq. 19 on the failure
-/// mixture ([`acquisition::mixture`]). Its variance splits into the cost
-/// model's ignorance, `(1 − p) c*²`, reported as `latent_std`, and the
-/// rest (the chance of a fall, the spread of its cost and the noise of a
-/// recovery), reported as `noise_std`.
+/// [`select_by`] on a model with a failure part: `rule` on the failure
+/// mixture ([`acquisition::mixture`]). Its variance splits into ignorance
+/// (the spread of the fall probability itself, of the failure cost's
+/// weights and of the cost model's mean), reported as `latent_std`, and
+/// risk (the chance of a fall once that is settled, the spread of a fall's
+/// cost about its regression and a recovery's noise), reported as
+/// `noise_std` ([`acquisition::mixture::MixtureSpread`]).
 fn select_mixture<R: Rng + ?Sized>(
     model: &Model,
     failures: &Failures,
+    rule: SelectionRule,
     kappas: &[f64],
     restarts: usize,
     rng: &mut R,
 ) -> Result<Vec<RiskSelection>, BoError> {
-    let chosen = acquisition::mixture::select_mixture_cb(
+    let chosen = acquisition::mixture::select_mixture(
         model,
         failures,
         &model_space(model)?,
+        rule,
         kappas,
         restarts,
         rng,
@@ -124,13 +125,19 @@ fn select_mixture<R: Rng + ?Sized>(
         .map(|s| {
             let theta = in_box(model, &s.z);
             let m = model.predict_mixture(&theta).unwrap_or(s.prediction);
-            let latent_var = (1.0 - m.fail_probability) * m.ok.latent_var;
+            let spread = acquisition::mixture::mixture_spread(
+                model,
+                failures,
+                &model.to_model_space(&theta),
+            );
+            let (noise_var, latent_var) =
+                spread.map_or((f64::NAN, f64::NAN), |s| (s.risk_var, s.ignorance_var));
             RiskSelection {
                 kappa: s.kappa,
                 theta,
                 mean: m.mean(),
                 std: m.std(),
-                noise_std: (m.variance() - latent_var).max(0.0).sqrt(),
+                noise_std: noise_var.max(0.0).sqrt(),
                 latent_std: latent_var.max(0.0).sqrt(),
                 fail_probability: Some(m.fail_probability),
             }

@@ -432,15 +432,6 @@ impl Validator<'_> {
         }
         let trials = self.count("report.trials", &raw.report.trials)?;
         let selection = self.selection(&raw.report)?;
-        if selection != SelectionRule::Cb
-            && settings.surrogate().failures == crate::optimizer::FailureModel::Mixture
-        {
-            return self.err(
-                "report.selection",
-                raw.report.selection.as_ref().map_or(0..0, |n| n.span()),
-                "the failure mixture (surrogate.failures = \"mixture\") selects by eq. 19 only; set selection = \"cb\" or failures = \"noise\"",
-            );
-        }
         Ok(Scenario {
             name,
             spec,

@@ -342,30 +342,65 @@ impl Classifier {
     /// panels, with `∂m/∂z = ∂k*ᵀ/∂z (t − π̂)` and `∂s²/∂z = −2 uᵀ ∂k*/∂z`,
     /// `u = W^½ L⁻ᵀ v`.
     pub fn probability_with_gradient(&self, z: &[f64]) -> (f64, Vec<f64>) {
+        let Some((mean, sd, dm, ds)) = self.latent_with_gradient(z) else {
+            return (f64::NAN, vec![f64::NAN; z.len()]);
+        };
+        let [p, dp_dm, dp_ds] = self.predictive(mean, sd);
+        let gradient = (dm * dp_dm + ds * dp_ds).as_slice().to_vec();
+        (p, gradient)
+    }
+
+    /// `p` and `q = ∫ σ(f)² N(f | m, s²) df`, each with its gradient in
+    /// `z`: `q − p²` is the variance of the fall probability itself over
+    /// the latent posterior (what more trials would settle: ignorance),
+    /// `p − q = E[σ(1 − σ)]` the Bernoulli variance left when it is
+    /// settled (risk). `None` where the latent posterior is not finite.
+    pub fn probability_moments_with_gradient(
+        &self,
+        z: &[f64],
+    ) -> Option<([f64; 2], [Vec<f64>; 2])> {
+        let (mean, sd, dm, ds) = self.latent_with_gradient(z)?;
+        let [p, dp_dm, dp_ds] = self.predictive(mean, sd);
+        let [q, dq_dm, dq_ds] = self.predictive_square(mean, sd);
+        let dp = (&dm * dp_dm + &ds * dp_ds).as_slice().to_vec();
+        let dq = (dm * dq_dm + ds * dq_ds).as_slice().to_vec();
+        Some(([p, q], [dp, dq]))
+    }
+
+    /// The latent posterior's mean and std at `z` and their gradients in
+    /// `z` (see [`Classifier::probability_with_gradient`]).
+    fn latent_with_gradient(&self, z: &[f64]) -> Option<(f64, f64, DVector<f64>, DVector<f64>)> {
         let (k, dk) = self.kernel.cross_with_gradient(&self.x, z);
         let mean = k.dot(&self.laplace.gradient);
         let l = self.laplace.chol.l();
         let scaled = self.laplace.w_sqrt.component_mul(&k);
-        let Some(v) = l.solve_lower_triangular(&scaled) else {
-            return (f64::NAN, vec![f64::NAN; z.len()]);
-        };
+        let v = l.solve_lower_triangular(&scaled)?;
         let var = self.kernel.variance() - v.norm_squared();
         let sd = var.max(0.0).sqrt();
-        let [p, dp_dm, dp_ds] = self.predictive(mean, sd);
         let dm = dk.tr_mul(&self.laplace.gradient);
         let ds = if var > 0.0 {
             let u = l
-                .tr_solve_lower_triangular(&v)
-                .map(|u| u.component_mul(&self.laplace.w_sqrt));
-            match u {
-                Some(u) => dk.tr_mul(&u) * (-1.0 / sd),
-                None => return (f64::NAN, vec![f64::NAN; z.len()]),
-            }
+                .tr_solve_lower_triangular(&v)?
+                .component_mul(&self.laplace.w_sqrt);
+            dk.tr_mul(&u) * (-1.0 / sd)
         } else {
             DVector::zeros(z.len())
         };
-        let gradient = (dm * dp_dm + ds * dp_ds).as_slice().to_vec();
-        (p, gradient)
+        Some((mean, sd, dm, ds))
+    }
+
+    /// `[q, ∂q/∂m, ∂q/∂s]` for `q = ∫ σ(f)² N(f | m, s²) df`, on the panels
+    /// of [`Classifier::predictive`]: `∂q/∂m = ∫ 2σ²(1 − σ) N df`, `∂q/∂s`
+    /// the same weighed by `(f − m)/s`.
+    fn predictive_square(&self, mean: f64, sd: f64) -> [f64; 3] {
+        if sd.is_nan() || sd == 0.0 {
+            let p = sigmoid(mean);
+            return [p * p, 2.0 * p * p * (1.0 - p), 0.0];
+        }
+        self.panels(mean, sd, |f| {
+            let s = sigmoid(f);
+            [s * s, 2.0 * s * s * (1.0 - s)]
+        })
     }
 
     /// `[p, ∂p/∂m, ∂p/∂s]` for the latent `N(m, s²)`: composite
@@ -375,6 +410,16 @@ impl Classifier {
             let p = sigmoid(mean);
             return [p, p * (1.0 - p), 0.0];
         }
+        self.panels(mean, sd, |f| {
+            let s = sigmoid(f);
+            [s, s * (1.0 - s)]
+        })
+    }
+
+    /// `[∫ h N, ∫ h' N, ∫ h' (f − m)/s N]` for `[h, h'] = parts(f)` and
+    /// `N = N(f | m, s²)`, `s > 0`: composite Gauss-Legendre panels over
+    /// `m ± 10 s`, no wider than `min(s, 1)`.
+    fn panels(&self, mean: f64, sd: f64, parts: impl Fn(f64) -> [f64; 2]) -> [f64; 3] {
         let panels = (20.0 * sd / sd.min(1.0)).ceil() as usize;
         let width = 20.0 * sd / panels as f64;
         let density = |f: f64| {
@@ -386,15 +431,13 @@ impl Classifier {
             let a = mean - 10.0 * sd + width * i as f64;
             out[0] += self
                 .rule
-                .integrate(a, a + width, |f| sigmoid(f) * density(f));
-            out[1] += self.rule.integrate(a, a + width, |f| {
-                let s = sigmoid(f);
-                s * (1.0 - s) * density(f)
-            });
-            out[2] += self.rule.integrate(a, a + width, |f| {
-                let s = sigmoid(f);
-                s * (1.0 - s) * (f - mean) / sd * density(f)
-            });
+                .integrate(a, a + width, |f| parts(f)[0] * density(f));
+            out[1] += self
+                .rule
+                .integrate(a, a + width, |f| parts(f)[1] * density(f));
+            out[2] += self
+                .rule
+                .integrate(a, a + width, |f| parts(f)[1] * (f - mean) / sd * density(f));
         }
         out
     }
