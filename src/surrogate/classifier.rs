@@ -331,7 +331,8 @@ impl Classifier {
     }
 
     /// `p(fail | z) = ∫ σ(f) N(f | m, s²) df` over the latent posterior
-    /// (see [`NODES`] for the quadrature); `σ(m)` where `s = 0`.
+    /// (composite Gauss-Legendre panels of `NODES` nodes each); `σ(m)` where
+    /// `s = 0`.
     pub fn probability(&self, z: &[f64]) -> f64 {
         let (mean, var) = self.latent(z);
         self.predictive(mean, var.sqrt())[0]
