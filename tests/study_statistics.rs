@@ -523,7 +523,9 @@ fn each_section_shows_its_own_summary() {
     }
 }
 
-/// A method that did not run on a scenario has no row there, and a second
+/// A method that did not run on a scenario has no row there (nor a paired
+/// table with nothing to pair: beta keeps vbo, vbo-plus and vbo-mixture, so VBO's
+/// table against bo and random is left out), and a second
 /// selection rule gets its table: its regret per κ, and the paired
 /// differences from eq. 19's (here `risk:1` costs 0.01·(seed − 1) more:
 /// mean 0.03 over seeds 1–7, worse on 6, tied on seed 1, which counts as
@@ -531,12 +533,12 @@ fn each_section_shows_its_own_summary() {
 #[test]
 fn the_report_follows_the_methods_and_rules_that_ran() {
     let mut t = tables();
-    t.runs
-        .retain(|r| !(r.scenario == "beta" && r.method == Method::Random));
-    t.metrics
-        .retain(|r| !(r.scenario == "beta" && r.method == Method::Random));
-    t.convergence
-        .retain(|r| !(r.scenario == "beta" && r.method == Method::Random));
+    let baseline = |scenario: &str, method: Method| {
+        scenario == "beta" && matches!(method, Method::Random | Method::Bo)
+    };
+    t.runs.retain(|r| !baseline(&r.scenario, r.method));
+    t.metrics.retain(|r| !baseline(&r.scenario, r.method));
+    t.convergence.retain(|r| !baseline(&r.scenario, r.method));
     let extra: Vec<SelectionRecord> = t
         .metrics
         .iter()
@@ -580,6 +582,8 @@ fn the_report_follows_the_methods_and_rules_that_ran() {
     let (alpha, beta) = (section("alpha"), section("beta"));
     assert!(alpha.lines().any(|l| l.starts_with("| random |")));
     assert!(!beta.lines().any(|l| l.starts_with("| random |")), "{beta}");
+    assert!(!beta.lines().any(|l| l.starts_with("| bo |")), "{beta}");
+    assert!(!beta.contains("Paired by seed: VBO's"), "{beta}");
     assert!(!beta.contains("risk:1"));
     // VBO's paired table is against bo and random only, and its wins
     // count the seeds where the difference is below zero, not at it.

@@ -384,7 +384,7 @@ pub fn markdown(summary: &[SummaryRecord], tables: &Tables) -> String {
 /// `scenario` (`vbo` against `bo` and `random`; `vbo-plus` and
 /// `vbo-mixture` against `vbo`, `bo` and `random`): `base`'s regret minus the other's per seed, its mean
 /// with a 95% bootstrap interval and the seeds `base` was better on.
-/// Nothing when `base` did not run.
+/// Nothing when `base` or every other method did not run.
 fn paired_markdown(
     out: &mut String,
     summary: &[SummaryRecord],
@@ -404,6 +404,9 @@ fn paired_markdown(
         Method::Vbo => ("VBO", &[Method::Bo, Method::Random]),
         _ => (base.name(), &[Method::Vbo, Method::Bo, Method::Random]),
     };
+    if !others.iter().any(|&m| ran(m)) {
+        return;
+    }
     out.push_str(&format!("\nPaired by seed: {label}'s regret minus the other method's (negative: {label} better), mean [95% bootstrap interval] and how many seeds {label} was better on.\n\n| versus |"));
     for k in KAPPAS {
         out.push_str(&format!(" κ = {k} |"));
