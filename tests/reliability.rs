@@ -186,6 +186,31 @@ fn observe_completes_a_last_row_without_its_newline_and_refuses_a_broken_one() {
     assert_eq!(read_text(&data), broken, "nothing changed");
 }
 
+/// A refusal that comes after another holder has locked the folder but
+/// before it has written its name waits for the name (two `vbo grid`s
+/// started together hit this window).
+#[test]
+fn a_refusal_right_after_the_holder_locked_still_names_it() {
+    use std::io::Write;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut file = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(dir.path().join(".vbo.lock"))
+        .expect("opens the lock file");
+    file.try_lock().expect("locks");
+    let writer = std::thread::spawn(move || {
+        std::thread::sleep(std::time::Duration::from_millis(30));
+        file.write_all(b"vbo grid (pid 1)\n")
+            .expect("writes its name");
+        file
+    });
+    let err = RunLock::acquire(dir.path(), Holder::Run).expect_err("held");
+    assert!(err.to_string().contains("in use by vbo grid"), "{err}");
+    drop(writer.join().expect("the holder"));
+}
+
 #[test]
 fn grid_takes_the_folder_lock() {
     let dir = tempfile::tempdir().expect("tempdir");

@@ -137,10 +137,22 @@ fn open_lock(dir: &Path) -> Result<(File, PathBuf), JournalError> {
     Ok((file, lock))
 }
 
+/// How long a refusal waits for the holder's name: a holder writes it just
+/// after it locks, so a refusal between the two would otherwise name
+/// nobody.
+const NAME_PATIENCE: std::time::Duration = std::time::Duration::from_millis(500);
+
 fn locked(dir: &Path, lock: &Path) -> JournalError {
+    let read = || std::fs::read_to_string(lock).unwrap_or_default();
+    let start = std::time::Instant::now();
+    let mut text = read();
+    while text.trim().is_empty() && start.elapsed() < NAME_PATIENCE {
+        std::thread::sleep(std::time::Duration::from_millis(5));
+        text = read();
+    }
     JournalError::Locked {
         path: dir.display().to_string(),
-        holder: holder_text(&std::fs::read_to_string(lock).unwrap_or_default()),
+        holder: holder_text(&text),
         lock: lock.display().to_string(),
     }
 }
