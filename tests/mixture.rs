@@ -177,18 +177,23 @@ fn fitted_falling_at(seed: u64, fall_cost: f64) -> Model {
 
 fn fitted_falling_with(seed: u64, fall_cost: f64, slope: f64) -> Model {
     let (x, y, failed) = trials_falling_with(seed, fall_cost, slope);
-    let mut rng = ChaCha8Rng::seed_from_u64(seed + 100);
+    fit_on(1.0, &x, &y, &failed, seed + 100)
+}
+
+/// The VHGP mixture of one parameter θ ∈ [0, `high`], default settings,
+/// fitted on the stream of `seed`.
+fn fit_on(high: f64, x: &[Vec<f64>], y: &[f64], failed: &[bool], seed: u64) -> Model {
     Model::fit_with_failures(
         None,
         SurrogateKind::Vhgp,
         vec!["theta".to_owned()],
-        &[(0.0, 1.0)],
+        &[(0.0, high)],
         Vec::new(),
-        &x,
-        &y,
-        &failed,
+        x,
+        y,
+        failed,
         &FitSettings::default(),
-        &mut rng,
+        &mut ChaCha8Rng::seed_from_u64(seed),
     )
     .expect("the mixture fits")
 }
@@ -377,19 +382,7 @@ fn the_risk_rule_on_the_mixture_gambles_where_the_trials_are_not_where_none_are(
         y.push(if fell { 3.0 } else { 1.0 } + 0.1 * (rng.gen::<f64>() - 0.5));
         failed.push(fell);
     }
-    let model = Model::fit_with_failures(
-        None,
-        SurrogateKind::Vhgp,
-        vec!["theta".to_owned()],
-        &[(0.0, 2.0)],
-        Vec::new(),
-        &x,
-        &y,
-        &failed,
-        &FitSettings::default(),
-        &mut ChaCha8Rng::seed_from_u64(3),
-    )
-    .expect("fits");
+    let model = fit_on(2.0, &x, &y, &failed, 3);
     let failures = model.failures().expect("a failure part");
     let select = |rule: SelectionRule| {
         vbo::optimizer::select_by(&model, rule, &[-2.0], 25, &mut ChaCha8Rng::seed_from_u64(4))
