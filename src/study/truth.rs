@@ -10,10 +10,11 @@
 //! - *sampled* (the pendulum, which has no closed form): the best per κ is
 //!   the best feasible cell of a `vbo grid` file (K^D cells × R episodes,
 //!   resumable, cached in the study folder), and the truth at a policy is
-//!   the sample mean and std of `repeat` fresh episodes. Every such evaluation uses the
-//!   same episode streams (common random numbers), so two methods' policies
-//!   are compared on the same draws of τ_max. A selection off the grid can
-//!   beat the best cell, so a sampled regret can be slightly negative.
+//!   the sample mean and std of `repeat` fresh episodes. Every such
+//!   evaluation uses the same episode streams (common random numbers), so
+//!   two methods' policies are compared on the same draws of τ_max. A
+//!   selection off the grid can beat the best cell, so a sampled regret can
+//!   be slightly negative.
 
 use std::path::Path;
 use std::sync::Arc;
@@ -167,12 +168,12 @@ impl Oracle {
         )
         .map_err(|e| failed(TruthError::Grid(e)))?;
         let cells = read_grid(&file, scenario.space().dim()).map_err(failed)?;
-        let best = sampled_best(scenario.space(), &cells, kappas).map_err(|e| match e {
-            TruthError::NoCells { .. } => failed(TruthError::NoCells {
+        if cells.is_empty() {
+            return Err(failed(TruthError::NoCells {
                 path: file.display().to_string(),
-            }),
-            other => failed(other),
-        })?;
+            }));
+        }
+        let best = sampled_best(scenario.space(), &cells, kappas).map_err(failed)?;
         Ok(Self {
             objective,
             source: Source::Sampled {
@@ -281,11 +282,6 @@ fn sampled_best(
     cells: &[(Vec<f64>, Truth)],
     kappas: &[f64],
 ) -> Result<Vec<Best>, TruthError> {
-    if cells.is_empty() {
-        return Err(TruthError::NoCells {
-            path: String::new(),
-        });
-    }
     let feasible: Vec<&(Vec<f64>, Truth)> = cells
         .iter()
         .filter(|(theta, _)| space.check_policy(theta).is_ok())
@@ -387,14 +383,12 @@ mod tests {
         assert_eq!(best[0].risk, 1.0);
         assert_eq!(best[1].theta, vec![0.5, 0.5]);
         assert_eq!(best[1].risk, 1.5);
-        assert!(matches!(
-            sampled_best(&space, &cells[..1], &[0.0]),
-            Err(TruthError::NoFeasiblePolicy)
-        ));
-        assert!(matches!(
-            sampled_best(&space, &[], &[0.0]),
-            Err(TruthError::NoCells { .. })
-        ));
+        for none in [&cells[..1], &[]] {
+            assert!(matches!(
+                sampled_best(&space, none, &[0.0]),
+                Err(TruthError::NoFeasiblePolicy)
+            ));
+        }
     }
 
     #[test]
