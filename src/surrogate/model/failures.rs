@@ -55,6 +55,14 @@ fn flags(ok: usize, failed: usize) -> Vec<bool> {
     flags
 }
 
+/// The failure cost fitted to the failed trials' model-space policies `z`
+/// (the tail of [`Model::classifier_inputs`]) and their costs.
+fn failure_cost(z: &[Vec<f64>], y: &[f64]) -> Result<FailureCostModel, ModelError> {
+    FailureCostModel::fit(z, y).ok_or_else(|| {
+        ModelError::Inconsistent("failures needs at least one finite cost".to_owned())
+    })
+}
+
 impl Model {
     /// Fits the cost model of `kind` to the trials that did not fail and a
     /// GP classifier of failures to all of them (`failed[i]` flags trial
@@ -123,7 +131,7 @@ impl Model {
         )?;
         let z = model.classifier_inputs(&x_fail);
         let classifier = Classifier::fit(&z, &flags(x_ok.len(), x_fail.len()), settings, rng)?;
-        let cost = model.failure_cost(&x_fail, &y_fail)?;
+        let cost = failure_cost(&z[x_ok.len()..], &y_fail)?;
         model.failures = Some(Failures {
             x: x_fail,
             y: y_fail,
@@ -147,15 +155,6 @@ impl Model {
             fail_probability: failures.classifier.probability(&z),
             ok: self.predict(theta),
             failure: failures.cost.at(&z),
-        })
-    }
-
-    /// The failure cost fitted to the failed trials `x` (original units)
-    /// and their costs.
-    fn failure_cost(&self, x: &[Vec<f64>], y: &[f64]) -> Result<FailureCostModel, ModelError> {
-        let z: Vec<Vec<f64>> = x.iter().map(|t| to_unit(&self.input, t)).collect();
-        FailureCostModel::fit(&z, y).ok_or_else(|| {
-            ModelError::Inconsistent("failures needs at least one finite cost".to_owned())
         })
     }
 
@@ -183,8 +182,8 @@ impl Model {
                 "failures needs as many costs as policies, each of {dim} parameters"
             )));
         }
-        let cost = self.failure_cost(&x, &y)?;
         let z = self.classifier_inputs(&x);
+        let cost = failure_cost(&z[self.x.len()..], &y)?;
         let classifier = Classifier::at(&z, &flags(self.x.len(), x.len()), log_hyperparameters)?;
         self.failures = Some(Failures {
             x,
