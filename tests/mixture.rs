@@ -922,6 +922,99 @@ fn the_mixture_ei_is_the_predictives_its_gradient_checks_and_its_maximizer_beats
     ));
 }
 
+/// The risk EI on the mixture is the Gaussian improvement of the target
+/// `t = E[J] + κ √V_risk` over the least target among the trials (plus
+/// `ξ σ_f s_y`), with `√V_ign` as its std: against that bar found by a
+/// loop over the trials here and a brute-force integral of the
+/// improvement; its gradient against central differences; its maximizer
+/// against the trials it starts from and a 2001-point grid.
+#[test]
+fn the_mixture_risk_ei_is_its_targets_gaussian_improvement_and_its_maximizer_beats_a_grid() {
+    use vbo::acquisition::mixture::{mixture_spread, MixtureRiskImprovement};
+    let problem = Slsqp::new(vec![0.0], vec![1.0]).expect("a box");
+    let mut g = [0.0];
+    let mut scratch = [0.0];
+    let mut worst = 0.0_f64;
+    for (seed, fall_cost, slope, kappa) in [
+        (1, 3.0, 0.0, 1.5),
+        (1, 0.8, 0.0, 1.5),
+        (4, 3.0, 0.0, -1.0),
+        (1, 0.2, 1.0, 2.0),
+    ] {
+        let model = fitted_falling_with(seed, fall_cost, slope);
+        let failures = model.failures().expect("a failure part");
+        let xi = 0.1;
+        let ei = MixtureRiskImprovement::new(&model, failures, kappa, xi).expect("prepares");
+        let target = |z: f64| {
+            let s = mixture_spread(&model, failures, &[z]).expect("finite");
+            (s.mean + kappa * s.risk_var.sqrt(), s.ignorance_var)
+        };
+        let least = model
+            .x()
+            .iter()
+            .chain(failures.x())
+            .map(|t| target(model.to_model_space(t)[0]).0)
+            .fold(f64::INFINITY, f64::min);
+        let bar = least + xi * model.surrogate().cost_signal_std() * model.output_transform().std;
+        assert!(
+            (ei.bar() - bar).abs() <= 1e-12 * bar.abs(),
+            "{} vs {bar}",
+            ei.bar()
+        );
+        for z in [0.02, 0.25, 0.5, 0.58, 0.8, 0.97] {
+            let ln = ei.ln_ei(&[z], &mut g);
+            let (t, v_ign) = target(z);
+            let direct = gaussian_integrals(t, v_ign, bar)[2];
+            assert!(
+                (ln.exp() - direct).abs() <= 1e-8 * direct + 1e-300,
+                "seed {seed}, κ {kappa}, z {z}: {} vs {direct}",
+                ln.exp()
+            );
+            let h = 1e-6;
+            let fd =
+                (ei.ln_ei(&[z + h], &mut scratch) - ei.ln_ei(&[z - h], &mut scratch)) / (2.0 * h);
+            let error = (g[0] - fd).abs() / fd.abs().max(1e-2);
+            worst = worst.max(error);
+            assert!(
+                error <= 1e-5,
+                "seed {seed}, κ {kappa}, z {z}: {} vs {fd}",
+                g[0]
+            );
+        }
+        let best_trial = model
+            .x()
+            .iter()
+            .chain(failures.x())
+            .map(|t| ei.ln_ei(&model.to_model_space(t), &mut g).exp())
+            .fold(f64::NEG_INFINITY, f64::max);
+        let (_, from_trials) = ei
+            .maximize(&problem, 0, &mut ChaCha8Rng::seed_from_u64(9))
+            .expect("maximizes from the trials alone");
+        assert!(from_trials >= best_trial * (1.0 - 1e-12));
+        let (z, value) = ei
+            .maximize(&problem, 25, &mut ChaCha8Rng::seed_from_u64(9))
+            .expect("maximizes");
+        let grid_best = (0..=2000)
+            .map(|i| ei.ln_ei(&[f64::from(i) / 2000.0], &mut g).exp())
+            .fold(f64::NEG_INFINITY, f64::max);
+        println!(
+            "seed {seed}, falls at {fall_cost} + {slope}θ, κ {kappa}: maximizer {:.4}, EI {value:.3e} (grid {grid_best:.3e})",
+            z[0]
+        );
+        assert!(value >= grid_best * (1.0 - 1e-9));
+        assert!((0.0..=1.0).contains(&z[0]), "{z:?}");
+    }
+    println!("worst relative gradient error {worst:.2e}");
+    let model = fitted(1);
+    let failures = model.failures().expect("a failure part");
+    for (kappa, xi) in [(f64::NAN, 0.1), (1e9, 0.1), (1.5, f64::INFINITY)] {
+        assert!(
+            MixtureRiskImprovement::new(&model, failures, kappa, xi).is_err(),
+            "κ {kappa}, ξ {xi}"
+        );
+    }
+}
+
 /// A simulated objective whose trials fail one time in three, recorded
 /// with the penalty, and a scenario that models those failures as falls.
 const MIXTURE_RUN: &str = r#"
@@ -1108,6 +1201,53 @@ fn a_run_with_failures_mixture_searches_and_selects_on_the_mixture() {
     );
 }
 
+/// A `risk_ei` phase on a mixture scenario (what `vbo-plus` runs where
+/// falls are modelled as falls) searches the mixture: trial 11 is the
+/// maximizer of the mixture's risk EI on the mixture fitted to the 10
+/// random trials, on trial 11's stream, not the risk EI of the cost model
+/// of the trials that did not fail.
+#[test]
+fn a_risk_ei_phase_on_a_mixture_scenario_searches_the_mixtures_risk_ei() {
+    use vbo::acquisition::mixture::MixtureRiskImprovement;
+    use vbo::acquisition::Criterion;
+    let text = MIXTURE_RUN.replace(
+        "kind = \"ei\"\ncount = 6\nxi = 0.1\n",
+        "kind = \"risk_ei\"\ncount = 6\nkappa = 1.5\nxi = 0.1\nepsilon = 0.0\n",
+    );
+    assert_ne!(text, MIXTURE_RUN);
+    let scenario = vbo::Scenario::parse(&text, "risk-ei.toml").expect("scenario");
+    let dir = tempfile::tempdir().expect("temp dir");
+    run(&scenario, dir.path(), false);
+    let journal = std::fs::read_to_string(dir.path().join("evaluations.csv")).expect("journal");
+    let rows = rows(&journal);
+    let problem = Slsqp::new(vec![0.0], vec![1.0]).expect("a box");
+    let (fitted, rng) = refit(&rows, 10, false);
+    let failures = fitted.failures().expect("a failure part");
+    let ei = MixtureRiskImprovement::new(&fitted, failures, 1.5, 0.1).expect("prepares");
+    let (z, _) = ei
+        .maximize(&problem, 5, &mut rng.clone())
+        .expect("maximizes");
+    let trial_11: f64 = rows[11][2].parse().expect("x");
+    assert_eq!(fitted.from_model_space(&z)[0], trial_11);
+    let cost_model_only = vbo::acquisition::maximize(
+        fitted.surrogate(),
+        &Criterion::RiskEi {
+            kappa: 1.5,
+            xi: 0.1,
+        },
+        &problem,
+        5,
+        &mut rng.clone(),
+    )
+    .expect("maximizes");
+    let elsewhere = fitted.from_model_space(&cost_model_only.z)[0];
+    println!("trial 11 at {trial_11:.4}; the cost model's own risk EI at {elsewhere:.4}");
+    assert!(
+        (elsewhere - trial_11).abs() > 1e-3,
+        "{elsewhere} vs {trial_11}"
+    );
+}
+
 /// The constant failure cost (too few failures for a regression) is the
 /// sample mean and unbiased variance of the failed trials' costs; one
 /// failure has no spread, and none (or a non-finite cost) gives no failure
@@ -1184,13 +1324,13 @@ fn the_studys_vbo_mixture_method_runs_the_scenario_with_the_failure_mixture() {
     let dir = tempfile::tempdir().expect("temp dir");
     let settings = Settings {
         seeds: vec![4],
-        methods: vec![Method::Vbo, Method::VboMixture],
+        methods: vec![Method::Vbo, Method::VboMixture, Method::VboPlusMixture],
         truth: vbo::study::truth::TruthSettings::default(),
         rules: vec![vbo::acquisition::SelectionRule::Cb],
         workers: 1,
     };
     let outcome = study::run(&[scenario], &settings, dir.path(), None, &|_| {}).expect("study");
-    assert_eq!(outcome.ran, 2);
+    assert_eq!(outcome.ran, 3);
     let folder = |method: &str| dir.path().join(format!("runs/mixture-run/{method}/seed4"));
 
     let with_setting = vbo::Scenario::parse(MIXTURE_RUN, "mixture-run.toml").expect("scenario");
@@ -1199,6 +1339,16 @@ fn the_studys_vbo_mixture_method_runs_the_scenario_with_the_failure_mixture() {
     let journal = |d: &std::path::Path| std::fs::read(d.join("evaluations.csv")).expect("journal");
     assert_eq!(journal(&folder("vbo-mixture")), journal(direct.path()));
     assert_ne!(journal(&folder("vbo")), journal(direct.path()));
+    // vbo-plus-mixture is the preset on the mixture scenario.
+    let plus = format!("preset = \"vbo-plus\"\n{MIXTURE_RUN}");
+    let plus = vbo::Scenario::parse(&plus, "mixture-run.toml").expect("scenario");
+    let plus_direct = tempfile::tempdir().expect("temp dir");
+    run(&plus, plus_direct.path(), false);
+    assert_eq!(
+        journal(&folder("vbo-plus-mixture")),
+        journal(plus_direct.path())
+    );
+    assert_ne!(journal(&folder("vbo-plus-mixture")), journal(direct.path()));
 
     let mixture = Model::load(&folder("vbo-mixture").join("model.json")).expect("model");
     assert!(mixture.failures().is_some());
@@ -1212,4 +1362,12 @@ fn the_studys_vbo_mixture_method_runs_the_scenario_with_the_failure_mixture() {
     assert!(!header("vbo").contains("fail_probability"));
     let markdown = std::fs::read_to_string(dir.path().join("summary.md")).expect("summary.md");
     assert!(markdown.contains("Paired by seed: vbo-mixture's regret minus the other method's"));
+    let plus_table = markdown
+        .split("Paired by seed: vbo-plus-mixture's regret")
+        .nth(1)
+        .and_then(|rest| rest.split("\n\n").nth(1))
+        .expect("a vbo-plus-mixture table");
+    for other in ["| vbo-mixture |", "| vbo |"] {
+        assert!(plus_table.contains(other), "{other} in {plus_table}");
+    }
 }

@@ -32,8 +32,9 @@ fn same_bootstrap(v: &[f64]) -> (f64, f64) {
     (means[50], means[1949])
 }
 
-/// Tables for two scenarios and the five methods over seeds 1..=7, with
+/// Tables for two scenarios and the six methods over seeds 1..=7, with
 /// `vbo-plus` missing seeds 4 and 6, `vbo-mixture` run on seeds 2, 3 and 6,
+/// `vbo-plus-mixture` on 1, 2, 3 and 6,
 /// `bo` missing seed 3 and `random` run
 /// on seeds 1..=4 only (so pairing by seed matters), and three convergence trials per run and κ.
 fn tables() -> Tables {
@@ -45,6 +46,7 @@ fn tables() -> Tables {
                 Method::Vbo => (1..=7).collect(),
                 Method::VboPlus => vec![1, 2, 3, 5, 7],
                 Method::VboMixture => vec![2, 3, 6],
+                Method::VboPlusMixture => vec![1, 2, 3, 6],
                 Method::Bo => vec![1, 2, 4, 5, 6, 7],
                 Method::Random => (1..=4).collect(),
             };
@@ -184,6 +186,7 @@ fn summarize_recomputed_by_hand() {
             Method::Vbo => 7,
             Method::VboPlus => 5,
             Method::VboMixture => 3,
+            Method::VboPlusMixture => 4,
             Method::Bo => 6,
             Method::Random => 4,
         };
@@ -192,7 +195,8 @@ fn summarize_recomputed_by_hand() {
 }
 
 /// `m [lo, hi], wins/n` cells of the report's `table`-th paired table
-/// (1: vbo's, 2: vbo-plus's) for `other`.
+/// (1: vbo's, 2: vbo-plus's, 3: vbo-mixture's, 4: vbo-plus-mixture's) for
+/// `other`.
 fn paired_cells(report: &str, scenario: &str, table: usize, other: &str) -> Vec<String> {
     let section = report
         .split("## ")
@@ -225,6 +229,10 @@ fn paired_differences_match_a_hand_pairing_by_seed() {
         (Method::VboPlus, 2, Method::Vbo, 5),
         (Method::VboPlus, 2, Method::Bo, 4),
         (Method::VboPlus, 2, Method::Random, 3),
+        (Method::VboPlusMixture, 4, Method::VboPlus, 3),
+        (Method::VboPlusMixture, 4, Method::VboMixture, 3),
+        (Method::VboPlusMixture, 4, Method::Vbo, 4),
+        (Method::VboPlusMixture, 4, Method::Random, 3),
     ];
     for scenario in ["alpha", "beta"] {
         for (base, table, other, expected_n) in pairs {

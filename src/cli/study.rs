@@ -19,9 +19,10 @@ pub(crate) struct PlanArgs {
     /// Seeds: `a..b` (inclusive), `a`, or a comma-separated list.
     #[arg(long, default_value = "1..20")]
     pub(crate) seeds: String,
-    /// Methods, comma-separated: vbo, vbo-plus, vbo-mixture, bo, random
-    /// (vbo-plus: VBO with the flat-fit guard and the risk EI at κ = 1.5;
-    /// vbo-mixture: VBO with falls modelled as falls).
+    /// Methods, comma-separated: vbo, vbo-plus, vbo-mixture,
+    /// vbo-plus-mixture, bo, random (vbo-plus: VBO with the flat-fit guard
+    /// and the risk EI at κ = 1.5; vbo-mixture: VBO with falls modelled as
+    /// falls; vbo-plus-mixture: both).
     #[arg(long, default_value = "vbo,bo,random")]
     pub(crate) methods: String,
     /// The study folder.

@@ -419,6 +419,10 @@ impl Optimizer {
             acquisition::mixture::MixtureImprovement::new(model, f, xi, nodes)?
                 .maximize(&problem, restarts, &mut rng)?
                 .0
+        } else if let (Some(f), Criterion::RiskEi { kappa, xi }) = (mixture, criterion) {
+            acquisition::mixture::MixtureRiskImprovement::new(model, f, kappa, xi)?
+                .maximize(&problem, restarts, &mut rng)?
+                .0
         } else if let (Some(f), Criterion::Cb { kappa }) = (mixture, criterion) {
             let chosen = acquisition::mixture::select_mixture(
                 model,

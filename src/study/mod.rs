@@ -17,6 +17,7 @@
 //!   [`Method::VboPlus`];
 //! - `vbo-mixture`: VBO with falls modelled as falls (issue #17), see
 //!   [`Method::VboMixture`];
+//! - `vbo-plus-mixture`: both, see [`Method::VboPlusMixture`];
 //! - `bo`: the same phases with the homoscedastic GP (standard BO, GP-EI);
 //! - `random`: N uniformly random policies, then a VHGP fitted to them at
 //!   the end and the same CB selection (eq. 19) as VBO. So `random` differs
@@ -37,23 +38,24 @@
 //! shards are there, concatenates and sorts their rows, and writes the same
 //! `DIR/summary.csv` an unsharded study writes.
 
+mod method;
 mod plan;
 pub mod report;
 pub mod truth;
 
+pub use method::Method;
 pub use plan::{parse_seeds, plan, Job, Shard, MAX_SEEDS};
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
 
 use crate::acquisition::SelectionRule;
 use crate::experiment::journal;
 use crate::experiment::{self, ExperimentError, RunOptions};
-use crate::optimizer::{self, FailureModel, Preset, RiskSelection, SurrogateKind};
-use crate::scenario::{Report, Scenario};
+use crate::optimizer::{self, RiskSelection};
+use crate::scenario::Scenario;
 use crate::surrogate::model::Model;
 use report::{ConvergenceRecord, RunRecord, SelectionRecord, Tables};
 use truth::{Oracle, TruthError, TruthSettings};
@@ -65,7 +67,9 @@ pub const KAPPAS: [f64; 5] = [0.0, 1.5, 2.0, -1.5, -2.0];
 /// Why a study could not run or merge.
 #[derive(Debug, thiserror::Error)]
 pub enum StudyError {
-    #[error("unknown method {0:?} (known: vbo, vbo-plus, vbo-mixture, bo, random)")]
+    #[error(
+        "unknown method {0:?} (known: vbo, vbo-plus, vbo-mixture, vbo-plus-mixture, bo, random)"
+    )]
     UnknownMethod(String),
     #[error("--seeds {text:?}: {reason}")]
     Seeds { text: String, reason: String },
@@ -98,82 +102,6 @@ pub enum StudyError {
     Csv { path: String, message: String },
     #[error("merging {dir}: {message}")]
     Merge { dir: String, message: String },
-}
-
-/// How a run chooses its trials and fits its model.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Method {
-    Vbo,
-    /// VBO with the options beyond the paper ([`Preset::VboPlus`]).
-    #[serde(rename = "vbo-plus")]
-    VboPlus,
-    /// VBO with the failure mixture in the search and the selections
-    /// (`[surrogate] failures = "mixture"`): on an objective that reports
-    /// falls (the uBot), the study's judge of that part.
-    #[serde(rename = "vbo-mixture")]
-    VboMixture,
-    Bo,
-    Random,
-}
-
-impl Method {
-    /// Every method, in the canonical order.
-    pub const ALL: [Method; 5] = [
-        Method::Vbo,
-        Method::VboPlus,
-        Method::VboMixture,
-        Method::Bo,
-        Method::Random,
-    ];
-
-    pub fn name(&self) -> &'static str {
-        match self {
-            Method::Vbo => "vbo",
-            Method::VboPlus => "vbo-plus",
-            Method::VboMixture => "vbo-mixture",
-            Method::Bo => "bo",
-            Method::Random => "random",
-        }
-    }
-
-    /// The scenario this method runs: same box, budget and acquisition
-    /// settings, the study's κ values, and the method's surrogate and phases.
-    pub fn variant(&self, scenario: &Scenario) -> Scenario {
-        // The study scores selections against the truth; the scenario's
-        // own fresh trials of each selection would only cost time.
-        let report = Report {
-            kappas: KAPPAS.to_vec(),
-            trials: 0,
-            selection: SelectionRule::Cb,
-        };
-        let settings = scenario.settings();
-        let settings = match self {
-            Method::Vbo => settings.with_surrogate_kind(SurrogateKind::Vhgp),
-            Method::VboPlus => settings
-                .with_surrogate_kind(SurrogateKind::Vhgp)
-                .with_preset(Preset::VboPlus),
-            Method::VboMixture => settings
-                .with_surrogate_kind(SurrogateKind::Vhgp)
-                .with_failures(FailureModel::Mixture),
-            Method::Bo => settings.with_surrogate_kind(SurrogateKind::Gp),
-            Method::Random => settings
-                .with_surrogate_kind(SurrogateKind::Vhgp)
-                .random_only(),
-        };
-        scenario.with_settings(settings).with_report(report)
-    }
-}
-
-impl std::str::FromStr for Method {
-    type Err = StudyError;
-
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Method::ALL
-            .into_iter()
-            .find(|m| m.name() == s.trim())
-            .ok_or_else(|| StudyError::UnknownMethod(s.to_owned()))
-    }
 }
 
 /// What to run.

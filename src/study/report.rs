@@ -359,7 +359,7 @@ pub fn markdown(summary: &[SummaryRecord], tables: &Tables) -> String {
             out.push_str(&format!(" {wall:.2} |\n"));
         }
         paired_markdown(&mut out, summary, &tables.metrics, scenario, Method::Vbo);
-        for base in [Method::VboPlus, Method::VboMixture] {
+        for base in [Method::VboPlus, Method::VboMixture, Method::VboPlusMixture] {
             paired_markdown(&mut out, summary, &tables.metrics, scenario, base);
         }
         rules_markdown(&mut out, summary, &tables.metrics, scenario);
@@ -382,7 +382,8 @@ pub fn markdown(summary: &[SummaryRecord], tables: &Tables) -> String {
 
 /// The paired table of `base` against the other methods that ran on
 /// `scenario` (`vbo` against `bo` and `random`; `vbo-plus` and
-/// `vbo-mixture` against `vbo`, `bo` and `random`): `base`'s regret minus the other's per seed, its mean
+/// `vbo-mixture` against `vbo`, `bo` and `random`; `vbo-plus-mixture`
+/// against each part alone too): `base`'s regret minus the other's per seed, its mean
 /// with a 95% bootstrap interval and the seeds `base` was better on.
 /// Nothing when `base` or every other method did not run.
 fn paired_markdown(
@@ -402,6 +403,16 @@ fn paired_markdown(
     }
     let (label, others): (&str, &[Method]) = match base {
         Method::Vbo => ("VBO", &[Method::Bo, Method::Random]),
+        Method::VboPlusMixture => (
+            base.name(),
+            &[
+                Method::VboPlus,
+                Method::VboMixture,
+                Method::Vbo,
+                Method::Bo,
+                Method::Random,
+            ],
+        ),
         _ => (base.name(), &[Method::Vbo, Method::Bo, Method::Random]),
     };
     if !others.iter().any(|&m| ran(m)) {

@@ -1,5 +1,6 @@
 //! Acquisition on a model with a failure part (issue #17): the failure
-//! mixture's expected improvement ([`MixtureImprovement`]), and the
+//! mixture's expected improvement ([`MixtureImprovement`]) and risk EI
+//! ([`MixtureRiskImprovement`]), and the
 //! runtime risk adjustment, for each κ the policy maximizing eq. 19's CB of
 //! the mixture, `−(E[J] + κ √V[J])` with its moments
 //! ([`crate::surrogate::mixture`]). A κ > 0 then pays for the chance of a
@@ -32,138 +33,17 @@
 //! (the output transform `m_y`, `s_y`), and `μ_fail`, `v_fail` are the
 //! failure cost's regression ([`crate::surrogate::failure_cost`]).
 
+mod improvement;
+
+pub use improvement::{MixtureImprovement, MixtureRiskImprovement};
+
 use rand::Rng;
 
 use super::maximize::{best_starts, into_feasible, random_starts};
 use super::{check_ignorance, AcquisitionError, SelectionRule, MAX_KAPPA};
-use super::{log_expected_improvement, log_gaussian_improvement, HermiteRule};
 use crate::optim::{self, Slsqp};
 use crate::surrogate::mixture::MixturePrediction;
 use crate::surrogate::model::{Failures, Model};
-
-/// The failure mixture's expected improvement, prepared at one incumbent:
-/// `EI = p EI_fail + (1 − p) EI_ok` over the bar `J_best + ξ σ_f s_y`,
-/// with `J_best` the least mixture mean over the evaluated policies
-/// (failed ones included), `σ_f` the cost kernel's signal std and `s_y`
-/// the output transform's std (so ξ means what it means for eq. 12).
-/// Maximized through `ln EI`, whose gradient in `z` is
-/// `(w_f − w_ok) ∂p + p w_f ∂L_f + (1 − p) w_ok ∂L_ok`, with `L = ln EI`
-/// of each part and `w = e^{L − ln EI}`.
-pub struct MixtureImprovement<'m> {
-    model: &'m Model,
-    failures: &'m Failures,
-    rule: HermiteRule,
-    /// `J_best + ξ σ_f s_y`.
-    bar: f64,
-}
-
-impl<'m> MixtureImprovement<'m> {
-    /// Checks ξ, finds the incumbent and builds an `nodes`-point rule.
-    pub fn new(
-        model: &'m Model,
-        failures: &'m Failures,
-        xi: f64,
-        nodes: usize,
-    ) -> Result<Self, AcquisitionError> {
-        if !xi.is_finite() {
-            return Err(AcquisitionError::InvalidSetting {
-                criterion: "the failure mixture's EI",
-                setting: "xi",
-                value: xi,
-            });
-        }
-        let sigma_f = model.surrogate().cost_signal_std();
-        if !(sigma_f.is_finite() && sigma_f > 0.0) {
-            return Err(AcquisitionError::SignalStd(sigma_f));
-        }
-        let best = model
-            .x()
-            .iter()
-            .chain(failures.x())
-            .filter_map(|t| model.predict_mixture(t).map(|m| m.mean()))
-            .filter(|m| m.is_finite())
-            .reduce(f64::min)
-            .ok_or(AcquisitionError::NoEvaluations {
-                criterion: "the failure mixture's EI",
-            })?;
-        let bar = best + xi * sigma_f * model.output_transform().std;
-        Ok(Self {
-            model,
-            failures,
-            rule: HermiteRule::new(nodes)?,
-            bar,
-        })
-    }
-
-    /// `J_best + ξ σ_f s_y`, the bar a trial improves on.
-    pub fn bar(&self) -> f64 {
-        self.bar
-    }
-
-    /// `ln EI` at `z` (model space) and its gradient in `g`; `NaN` where a
-    /// part is not finite.
-    pub fn ln_ei(&self, z: &[f64], g: &mut [f64]) -> f64 {
-        let (p, dp) = self.failures.classifier().probability_with_gradient(z);
-        let (pred, grad) = self.model.surrogate().predict_with_gradient(z);
-        let out = self.model.output_transform();
-        let s2 = out.std * out.std;
-        let ok = log_expected_improvement(
-            self.bar - (out.mean + out.std * pred.latent_mean),
-            s2 * pred.latent_var,
-            pred.noise_log_mean + 2.0 * out.std.ln(),
-            pred.noise_log_var,
-            &self.rule,
-        );
-        let (fail, d_mean_fail, d_var_fail) = self.failures.cost().at_with_gradient(z);
-        let std_fail = fail.var.max(0.0).sqrt();
-        let lf = log_gaussian_improvement(self.bar - fail.mean, std_fail);
-        let (a, b) = (p.ln() + lf.ln, (1.0 - p).ln() + ok.ln);
-        let top = a.max(b);
-        if !top.is_finite() {
-            return f64::NAN;
-        }
-        let ln = top + ((a - top).exp() + (b - top).exp()).ln();
-        let (wf, wok) = ((lf.ln - ln).exp(), (ok.ln - ln).exp());
-        for d in 0..z.len() {
-            let d_ok = -ok.d_margin * out.std * grad.latent_mean[d]
-                + ok.d_latent_var * s2 * grad.latent_var[d]
-                + ok.d_noise_log_mean * grad.noise_log_mean[d]
-                + ok.d_noise_log_var * grad.noise_log_var[d];
-            let d_std_fail = if std_fail > 0.0 {
-                d_var_fail[d] / (2.0 * std_fail)
-            } else {
-                0.0
-            };
-            let d_fail = -lf.d_margin * d_mean_fail[d] + lf.d_std * d_std_fail;
-            g[d] = (wf - wok) * dp[d] + p * wf * d_fail + (1.0 - p) * wok * d_ok;
-        }
-        ln
-    }
-
-    /// The policy maximizing the mixture's EI over `problem` (model space),
-    /// from the [`BEST_STARTS`](super::BEST_STARTS) evaluated policies that score best and
-    /// `restarts` uniformly random starts; with its EI.
-    pub fn maximize<R: Rng + ?Sized>(
-        &self,
-        problem: &Slsqp,
-        restarts: usize,
-        rng: &mut R,
-    ) -> Result<(Vec<f64>, f64), AcquisitionError> {
-        let mut scratch = vec![0.0; problem.dim()];
-        let trials = feasible_trials(self.model, self.failures, problem);
-        let mut starts = best_starts(&trials, |z| self.ln_ei(z, &mut scratch));
-        starts.extend(random_starts(problem, restarts, rng)?);
-        let negated = |z: &[f64], g: &mut [f64]| {
-            let value = self.ln_ei(z, g);
-            g.iter_mut().for_each(|g| *g = -*g);
-            -value
-        };
-        let outcome = optim::multistart(problem, negated, &starts, 0, rng)?;
-        let z = into_feasible(problem, outcome.best.x);
-        let ln = self.ln_ei(&z, &mut scratch);
-        Ok((z, ln.exp()))
-    }
-}
 
 /// Every trial of the model, failed ones included, in model space, that
 /// `problem`'s constraints admit.

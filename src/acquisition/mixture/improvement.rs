@@ -1,0 +1,259 @@
+//! Expected improvement on the failure mixture: eq. 12's EI of the
+//! mixture's predictive ([`MixtureImprovement`], the search of a
+//! `failures = "mixture"` scenario's `ei` phases), and the risk EI of
+//! [`crate::acquisition::Criterion::RiskEi`] on the mixture
+//! ([`MixtureRiskImprovement`], its `risk_ei` phases, so `vbo-plus` on an
+//! objective that falls searches the same model it selects on).
+
+use rand::Rng;
+
+use super::{feasible_trials, mixture_spread};
+use crate::acquisition::maximize::{best_starts, into_feasible, random_starts};
+use crate::acquisition::{log_expected_improvement, log_gaussian_improvement, HermiteRule};
+use crate::acquisition::{AcquisitionError, MAX_KAPPA};
+use crate::optim::{self, Slsqp};
+use crate::surrogate::model::{Failures, Model};
+
+/// The failure mixture's expected improvement, prepared at one incumbent:
+/// `EI = p EI_fail + (1 − p) EI_ok` over the bar `J_best + ξ σ_f s_y`,
+/// with `J_best` the least mixture mean over the evaluated policies
+/// (failed ones included), `σ_f` the cost kernel's signal std and `s_y`
+/// the output transform's std (so ξ means what it means for eq. 12).
+/// Maximized through `ln EI`, whose gradient in `z` is
+/// `(w_f − w_ok) ∂p + p w_f ∂L_f + (1 − p) w_ok ∂L_ok`, with `L = ln EI`
+/// of each part and `w = e^{L − ln EI}`.
+pub struct MixtureImprovement<'m> {
+    model: &'m Model,
+    failures: &'m Failures,
+    rule: HermiteRule,
+    /// `J_best + ξ σ_f s_y`.
+    bar: f64,
+}
+
+impl<'m> MixtureImprovement<'m> {
+    /// Checks ξ, finds the incumbent and builds an `nodes`-point rule.
+    pub fn new(
+        model: &'m Model,
+        failures: &'m Failures,
+        xi: f64,
+        nodes: usize,
+    ) -> Result<Self, AcquisitionError> {
+        if !xi.is_finite() {
+            return Err(AcquisitionError::InvalidSetting {
+                criterion: "the failure mixture's EI",
+                setting: "xi",
+                value: xi,
+            });
+        }
+        let sigma_f = model.surrogate().cost_signal_std();
+        if !(sigma_f.is_finite() && sigma_f > 0.0) {
+            return Err(AcquisitionError::SignalStd(sigma_f));
+        }
+        let best = model
+            .x()
+            .iter()
+            .chain(failures.x())
+            .filter_map(|t| model.predict_mixture(t).map(|m| m.mean()))
+            .filter(|m| m.is_finite())
+            .reduce(f64::min)
+            .ok_or(AcquisitionError::NoEvaluations {
+                criterion: "the failure mixture's EI",
+            })?;
+        let bar = best + xi * sigma_f * model.output_transform().std;
+        Ok(Self {
+            model,
+            failures,
+            rule: HermiteRule::new(nodes)?,
+            bar,
+        })
+    }
+
+    /// `J_best + ξ σ_f s_y`, the bar a trial improves on.
+    pub fn bar(&self) -> f64 {
+        self.bar
+    }
+
+    /// `ln EI` at `z` (model space) and its gradient in `g`; `NaN` where a
+    /// part is not finite.
+    pub fn ln_ei(&self, z: &[f64], g: &mut [f64]) -> f64 {
+        let (p, dp) = self.failures.classifier().probability_with_gradient(z);
+        let (pred, grad) = self.model.surrogate().predict_with_gradient(z);
+        let out = self.model.output_transform();
+        let s2 = out.std * out.std;
+        let ok = log_expected_improvement(
+            self.bar - (out.mean + out.std * pred.latent_mean),
+            s2 * pred.latent_var,
+            pred.noise_log_mean + 2.0 * out.std.ln(),
+            pred.noise_log_var,
+            &self.rule,
+        );
+        let (fail, d_mean_fail, d_var_fail) = self.failures.cost().at_with_gradient(z);
+        let std_fail = fail.var.max(0.0).sqrt();
+        let lf = log_gaussian_improvement(self.bar - fail.mean, std_fail);
+        let (a, b) = (p.ln() + lf.ln, (1.0 - p).ln() + ok.ln);
+        let top = a.max(b);
+        if !top.is_finite() {
+            return f64::NAN;
+        }
+        let ln = top + ((a - top).exp() + (b - top).exp()).ln();
+        let (wf, wok) = ((lf.ln - ln).exp(), (ok.ln - ln).exp());
+        for d in 0..z.len() {
+            let d_ok = -ok.d_margin * out.std * grad.latent_mean[d]
+                + ok.d_latent_var * s2 * grad.latent_var[d]
+                + ok.d_noise_log_mean * grad.noise_log_mean[d]
+                + ok.d_noise_log_var * grad.noise_log_var[d];
+            let d_std_fail = if std_fail > 0.0 {
+                d_var_fail[d] / (2.0 * std_fail)
+            } else {
+                0.0
+            };
+            let d_fail = -lf.d_margin * d_mean_fail[d] + lf.d_std * d_std_fail;
+            g[d] = (wf - wok) * dp[d] + p * wf * d_fail + (1.0 - p) * wok * d_ok;
+        }
+        ln
+    }
+
+    /// The policy maximizing the mixture's EI over `problem` (model space),
+    /// from the [`BEST_STARTS`](crate::acquisition::BEST_STARTS) evaluated
+    /// policies that score best and `restarts` uniformly random starts;
+    /// with its EI.
+    pub fn maximize<R: Rng + ?Sized>(
+        &self,
+        problem: &Slsqp,
+        restarts: usize,
+        rng: &mut R,
+    ) -> Result<(Vec<f64>, f64), AcquisitionError> {
+        maximize_ln(self.model, self.failures, problem, restarts, rng, |z, g| {
+            self.ln_ei(z, g)
+        })
+    }
+}
+
+/// The risk EI ([`crate::acquisition::Criterion::RiskEi`]) on the failure
+/// mixture: the improvement of the target `t = E[J] + κ √V_risk` over the
+/// bar `t_best + ξ σ_f s_y` (`t_best` the least target over the evaluated
+/// policies, failed ones included), with the target's latent spread
+/// `√V_ign` as its std (the split of [`super`]'s module doc):
+/// `EI = s ψ(m / s)`, `m = bar − t`, `s = √V_ign` (eq. 5). As on a VHGP,
+/// the noise (here: a fall's chance and a recovery's scatter) is what κ
+/// prices, and only what more trials would settle is integrated.
+pub struct MixtureRiskImprovement<'m> {
+    model: &'m Model,
+    failures: &'m Failures,
+    kappa: f64,
+    /// `t_best + ξ σ_f s_y`.
+    bar: f64,
+}
+
+impl<'m> MixtureRiskImprovement<'m> {
+    /// Checks κ and ξ and finds the incumbent.
+    pub fn new(
+        model: &'m Model,
+        failures: &'m Failures,
+        kappa: f64,
+        xi: f64,
+    ) -> Result<Self, AcquisitionError> {
+        const CRITERION: &str = "the failure mixture's risk EI";
+        if !(kappa.is_finite() && kappa.abs() <= MAX_KAPPA) {
+            return Err(AcquisitionError::KappaRange {
+                criterion: CRITERION,
+                kappa,
+            });
+        }
+        if !xi.is_finite() {
+            return Err(AcquisitionError::InvalidSetting {
+                criterion: CRITERION,
+                setting: "xi",
+                value: xi,
+            });
+        }
+        let sigma_f = model.surrogate().cost_signal_std();
+        if !(sigma_f.is_finite() && sigma_f > 0.0) {
+            return Err(AcquisitionError::SignalStd(sigma_f));
+        }
+        let best = model
+            .x()
+            .iter()
+            .chain(failures.x())
+            .filter_map(|t| target(model, failures, kappa, &model.to_model_space(t)))
+            .filter(|t| t.is_finite())
+            .reduce(f64::min)
+            .ok_or(AcquisitionError::NoEvaluations {
+                criterion: CRITERION,
+            })?;
+        Ok(Self {
+            model,
+            failures,
+            kappa,
+            bar: best + xi * sigma_f * model.output_transform().std,
+        })
+    }
+
+    /// `t_best + ξ σ_f s_y`, the bar a trial's target improves on.
+    pub fn bar(&self) -> f64 {
+        self.bar
+    }
+
+    /// `ln EI` at `z` (model space) and its gradient in `g`; `NaN` where
+    /// the mixture is not finite.
+    pub fn ln_ei(&self, z: &[f64], g: &mut [f64]) -> f64 {
+        let Some(s) = mixture_spread(self.model, self.failures, z) else {
+            return f64::NAN;
+        };
+        let risk = s.risk_var.max(0.0).sqrt();
+        let ign = s.ignorance_var.max(0.0).sqrt();
+        let d_std = |dv: f64, std: f64| if std > 0.0 { dv / (2.0 * std) } else { 0.0 };
+        let ln = log_gaussian_improvement(self.bar - s.mean - self.kappa * risk, ign);
+        for (d, g) in g.iter_mut().enumerate() {
+            let d_margin = -s.d_mean[d] - self.kappa * d_std(s.d_risk_var[d], risk);
+            *g = ln.d_margin * d_margin + ln.d_std * d_std(s.d_ignorance_var[d], ign);
+        }
+        ln.ln
+    }
+
+    /// The policy maximizing the risk EI over `problem` (model space), from
+    /// the [`BEST_STARTS`](crate::acquisition::BEST_STARTS) evaluated
+    /// policies that score best and `restarts` uniformly random starts;
+    /// with its EI.
+    pub fn maximize<R: Rng + ?Sized>(
+        &self,
+        problem: &Slsqp,
+        restarts: usize,
+        rng: &mut R,
+    ) -> Result<(Vec<f64>, f64), AcquisitionError> {
+        maximize_ln(self.model, self.failures, problem, restarts, rng, |z, g| {
+            self.ln_ei(z, g)
+        })
+    }
+}
+
+/// `E[J] + κ √V_risk` at `z` (model space).
+fn target(model: &Model, failures: &Failures, kappa: f64, z: &[f64]) -> Option<f64> {
+    mixture_spread(model, failures, z).map(|s| s.mean + kappa * s.risk_var.max(0.0).sqrt())
+}
+
+/// Maximizes `ln` (a log EI with its gradient) over `problem` from the
+/// best-scoring trials and `restarts` random starts; the maximizer, moved
+/// inside the constraints, and `e^ln` there.
+fn maximize_ln<R: Rng + ?Sized>(
+    model: &Model,
+    failures: &Failures,
+    problem: &Slsqp,
+    restarts: usize,
+    rng: &mut R,
+    ln: impl Fn(&[f64], &mut [f64]) -> f64,
+) -> Result<(Vec<f64>, f64), AcquisitionError> {
+    let mut scratch = vec![0.0; problem.dim()];
+    let trials = feasible_trials(model, failures, problem);
+    let mut starts = best_starts(&trials, |z| ln(z, &mut scratch));
+    starts.extend(random_starts(problem, restarts, rng)?);
+    let negated = |z: &[f64], g: &mut [f64]| {
+        let value = ln(z, g);
+        g.iter_mut().for_each(|g| *g = -*g);
+        -value
+    };
+    let outcome = optim::multistart(problem, negated, &starts, 0, rng)?;
+    let z = into_feasible(problem, outcome.best.x);
+    let value = ln(&z, &mut scratch);
+    Ok((z, value.exp()))
+}
