@@ -38,28 +38,9 @@ impl<'m> MixtureImprovement<'m> {
         xi: f64,
         nodes: usize,
     ) -> Result<Self, AcquisitionError> {
-        if !xi.is_finite() {
-            return Err(AcquisitionError::InvalidSetting {
-                criterion: "the failure mixture's EI",
-                setting: "xi",
-                value: xi,
-            });
-        }
-        let sigma_f = model.surrogate().cost_signal_std();
-        if !(sigma_f.is_finite() && sigma_f > 0.0) {
-            return Err(AcquisitionError::SignalStd(sigma_f));
-        }
-        let best = model
-            .x()
-            .iter()
-            .chain(failures.x())
-            .filter_map(|t| model.predict_mixture(t).map(|m| m.mean()))
-            .filter(|m| m.is_finite())
-            .reduce(f64::min)
-            .ok_or(AcquisitionError::NoEvaluations {
-                criterion: "the failure mixture's EI",
-            })?;
-        let bar = best + xi * sigma_f * model.output_transform().std;
+        let bar = bar(model, failures, xi, "the failure mixture's EI", |theta| {
+            model.predict_mixture(theta).map(|m| m.mean())
+        })?;
         Ok(Self {
             model,
             failures,
@@ -160,32 +141,15 @@ impl<'m> MixtureRiskImprovement<'m> {
                 kappa,
             });
         }
-        if !xi.is_finite() {
-            return Err(AcquisitionError::InvalidSetting {
-                criterion: CRITERION,
-                setting: "xi",
-                value: xi,
-            });
-        }
-        let sigma_f = model.surrogate().cost_signal_std();
-        if !(sigma_f.is_finite() && sigma_f > 0.0) {
-            return Err(AcquisitionError::SignalStd(sigma_f));
-        }
-        let best = model
-            .x()
-            .iter()
-            .chain(failures.x())
-            .filter_map(|t| target(model, failures, kappa, &model.to_model_space(t)))
-            .filter(|t| t.is_finite())
-            .reduce(f64::min)
-            .ok_or(AcquisitionError::NoEvaluations {
-                criterion: CRITERION,
-            })?;
+        let bar = bar(model, failures, xi, CRITERION, |theta| {
+            mixture_spread(model, failures, &model.to_model_space(theta))
+                .map(|s| s.mean + kappa * s.risk_var.max(0.0).sqrt())
+        })?;
         Ok(Self {
             model,
             failures,
             kappa,
-            bar: best + xi * sigma_f * model.output_transform().std,
+            bar,
         })
     }
 
@@ -227,9 +191,37 @@ impl<'m> MixtureRiskImprovement<'m> {
     }
 }
 
-/// `E[J] + κ √V_risk` at `z` (model space).
-fn target(model: &Model, failures: &Failures, kappa: f64, z: &[f64]) -> Option<f64> {
-    mixture_spread(model, failures, z).map(|s| s.mean + kappa * s.risk_var.max(0.0).sqrt())
+/// The bar of an improvement: the least finite `score` over the evaluated
+/// policies (original units, failed ones included) plus `ξ σ_f s_y`, with `σ_f`
+/// the cost kernel's signal std and `s_y` the output transform's std (so ξ
+/// means what it means for eq. 12).
+fn bar(
+    model: &Model,
+    failures: &Failures,
+    xi: f64,
+    criterion: &'static str,
+    score: impl Fn(&[f64]) -> Option<f64>,
+) -> Result<f64, AcquisitionError> {
+    if !xi.is_finite() {
+        return Err(AcquisitionError::InvalidSetting {
+            criterion,
+            setting: "xi",
+            value: xi,
+        });
+    }
+    let sigma_f = model.surrogate().cost_signal_std();
+    if !(sigma_f.is_finite() && sigma_f > 0.0) {
+        return Err(AcquisitionError::SignalStd(sigma_f));
+    }
+    let best = model
+        .x()
+        .iter()
+        .chain(failures.x())
+        .filter_map(|t| score(t))
+        .filter(|v| v.is_finite())
+        .reduce(f64::min)
+        .ok_or(AcquisitionError::NoEvaluations { criterion })?;
+    Ok(best + xi * sigma_f * model.output_transform().std)
 }
 
 /// Maximizes `ln` (a log EI with its gradient) over `problem` from the
