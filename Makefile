@@ -242,27 +242,34 @@ $(R)/study-plus-pendulum-heldout/summary.md: scenarios/fig3-pendulum-vbo.toml $(
 	$(VBO) study $< --methods vbo,vbo-plus,bo,random --seeds 101..120 --out $(@D)
 
 # Issue #17: the uBot in the study, with the failure mixture as a method of
-# its own. The truth of a selection is 10 fresh episodes (the scenario's
-# confirmation trials), the best per kappa the best cell of an 8x8x8 grid of
-# 20 episodes a cell. It ran after the preset was fixed, so it is held out
-# for vbo-plus; the mixture's failure cost was chosen after seeing it.
+# its own, alone and under the preset. The truth of a selection is 10 fresh
+# episodes (the scenario's confirmation trials), the best per kappa the best
+# cell of an 8x8x8 grid of 20 episodes a cell. It ran after the preset was
+# fixed, so it is held out for vbo-plus; the mixture's failure cost was
+# chosen after seeing it.
 $(R)/study-ubot/summary.md: scenarios/fig6-ubot.toml $(VBO)
 	rm -rf $(@D)
-	$(VBO) study $< --methods vbo,vbo-plus,vbo-mixture,bo,random --seeds 1..20 \
+	$(VBO) study $< --methods vbo,vbo-plus,vbo-mixture,vbo-plus-mixture,bo,random --seeds 1..20 \
 	    --truth-resolution 8 --truth-grid-repeat 20 --truth-repeat 10 --out $(@D)
 
 # The failure cost became a regression on the policy after the block above
-# had been seen, so the mixture is judged again on seeds no setting saw,
-# paired against VBO.
+# had been seen, so every method is judged again on seeds no setting saw.
 $(R)/study-ubot-heldout/summary.md: scenarios/fig6-ubot.toml $(VBO)
 	rm -rf $(@D)
-	$(VBO) study $< --methods vbo,vbo-mixture --seeds 101..120 \
+	$(VBO) study $< --methods vbo,vbo-plus,vbo-mixture,vbo-plus-mixture,bo,random --seeds 101..120 \
+	    --truth-resolution 8 --truth-grid-repeat 20 --truth-repeat 10 --out $(@D)
+
+# Issue #20's risk rule on the failure mixture (lambda = 1, chosen on the
+# other scenarios before the uBot ran), against eq. 19 on the same runs.
+$(R)/study-ubot-risk/summary.md: scenarios/fig6-ubot.toml $(VBO)
+	rm -rf $(@D)
+	$(VBO) study $< --methods vbo-mixture --seeds 1..20 --ignorance 1 \
 	    --truth-resolution 8 --truth-grid-repeat 20 --truth-repeat 10 --out $(@D)
 
 STUDIES := $(R)/study-main/summary.md $(R)/study-synthetic/summary.md $(R)/study-risk-pendulum/summary.md \
     $(R)/study-hartmann-w4/summary.md $(R)/study-plus/summary.md $(R)/study-plus-heldout/summary.md \
     $(R)/study-plus-pendulum/summary.md $(R)/study-plus-pendulum-heldout/summary.md \
-    $(R)/study-ubot/summary.md $(R)/study-ubot-heldout/summary.md
+    $(R)/study-ubot/summary.md $(R)/study-ubot-heldout/summary.md $(R)/study-ubot-risk/summary.md
 DOCS_INPUTS := $(R)/study-risk-tune/summary.md $(R)/study-risk-heldout/summary.md $(R)/fig3-risk/done \
     $(STUDIES) $(R)/fig2/grid.csv $(R)/fig4/fig4.png $(R)/fig6/grid.csv $(R)/fig6-seeds/done
 
@@ -285,6 +292,8 @@ define docs_tables
 	$(DOCS) $(1) STUDY.md study-ubot study $(R)/study-ubot/summary.md fig6-ubot
 	$(DOCS) $(1) STUDY.md plus-ubot plus $(R)/study-ubot/summary.md
 	$(DOCS) $(1) STUDY.md study-ubot-heldout study $(R)/study-ubot-heldout/summary.md fig6-ubot
+	$(DOCS) $(1) STUDY.md plus-ubot-heldout plus $(R)/study-ubot-heldout/summary.md
+	$(DOCS) $(1) STUDY.md risk-ubot rules $(R)/study-ubot-risk/summary.md
 	$(DOCS) $(1) REPRODUCTION.md fig2 grid $(VBO) scenarios/fig2-pendulum-grid.toml $(R)/fig2/grid.csv
 	$(DOCS) $(1) REPRODUCTION.md fig4-selections fig4 $(R)/fig4/fig4-episodes.csv
 	$(DOCS) $(1) REPRODUCTION.md fig3 pendulum $(VBO) $(R)/fig3-risk $(RISK_SEEDS)
