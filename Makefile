@@ -266,10 +266,16 @@ $(R)/study-ubot-risk/summary.md: scenarios/fig6-ubot.toml $(VBO)
 	$(VBO) study $< --methods vbo-mixture --seeds 1..20 --ignorance 1 \
 	    --truth-resolution 8 --truth-grid-repeat 20 --truth-repeat 10 --out $(@D)
 
+$(R)/study-ubot-risk-heldout/summary.md: scenarios/fig6-ubot.toml $(VBO)
+	rm -rf $(@D)
+	$(VBO) study $< --methods vbo-mixture --seeds 101..120 --ignorance 1 \
+	    --truth-resolution 8 --truth-grid-repeat 20 --truth-repeat 10 --out $(@D)
+
 STUDIES := $(R)/study-main/summary.md $(R)/study-synthetic/summary.md $(R)/study-risk-pendulum/summary.md \
     $(R)/study-hartmann-w4/summary.md $(R)/study-plus/summary.md $(R)/study-plus-heldout/summary.md \
     $(R)/study-plus-pendulum/summary.md $(R)/study-plus-pendulum-heldout/summary.md \
-    $(R)/study-ubot/summary.md $(R)/study-ubot-heldout/summary.md $(R)/study-ubot-risk/summary.md
+    $(R)/study-ubot/summary.md $(R)/study-ubot-heldout/summary.md $(R)/study-ubot-risk/summary.md \
+    $(R)/study-ubot-risk-heldout/summary.md
 DOCS_INPUTS := $(R)/study-risk-tune/summary.md $(R)/study-risk-heldout/summary.md $(R)/fig3-risk/done \
     $(STUDIES) $(R)/fig2/grid.csv $(R)/fig4/fig4.png $(R)/fig6/grid.csv $(R)/fig6-seeds/done
 
@@ -294,6 +300,7 @@ define docs_tables
 	$(DOCS) $(1) STUDY.md study-ubot-heldout study $(R)/study-ubot-heldout/summary.md fig6-ubot
 	$(DOCS) $(1) STUDY.md plus-ubot-heldout plus $(R)/study-ubot-heldout/summary.md
 	$(DOCS) $(1) STUDY.md risk-ubot rules $(R)/study-ubot-risk/summary.md
+	$(DOCS) $(1) STUDY.md risk-ubot-heldout rules $(R)/study-ubot-risk-heldout/summary.md
 	$(DOCS) $(1) REPRODUCTION.md fig2 grid $(VBO) scenarios/fig2-pendulum-grid.toml $(R)/fig2/grid.csv
 	$(DOCS) $(1) REPRODUCTION.md fig4-selections fig4 $(R)/fig4/fig4-episodes.csv
 	$(DOCS) $(1) REPRODUCTION.md fig3 pendulum $(VBO) $(R)/fig3-risk $(RISK_SEEDS)
