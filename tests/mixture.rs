@@ -831,6 +831,24 @@ fn select_from_a_hand_kept_journal_models_the_penalized_failures_as_falls() {
     assert!(!plain[0].iter().any(|h| h == "fail_probability"));
 }
 
+/// `(f(z + h) − f(z − h)) / 2h` at h = 1e-6.
+fn central_difference(f: impl Fn(f64) -> f64, z: f64) -> f64 {
+    let h = 1e-6;
+    (f(z + h) - f(z - h)) / (2.0 * h)
+}
+
+/// The largest `e^ln` over the model's trials, failed ones included (in
+/// model space): what SLSQP started from those trials cannot fall below.
+fn best_trial_ei(model: &Model, ln: impl Fn(&[f64]) -> f64) -> f64 {
+    let failures = model.failures().expect("a failure part");
+    model
+        .x()
+        .iter()
+        .chain(failures.x())
+        .map(|t| ln(&model.to_model_space(t)).exp())
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
 #[test]
 fn the_mixture_ei_is_the_predictives_its_gradient_checks_and_its_maximizer_beats_a_grid() {
     use vbo::acquisition::mixture::MixtureImprovement;
@@ -861,10 +879,7 @@ fn the_mixture_ei_is_the_predictives_its_gradient_checks_and_its_maximizer_beats
             );
             let fail = gaussian_integrals(mixture.failure.mean, mixture.failure.var, ei.bar())[2];
             largest_share = largest_share.max(mixture.fail_probability * fail / direct);
-            let h = 1e-6;
-            let mut scratch = [0.0];
-            let fd =
-                (ei.ln_ei(&[z + h], &mut scratch) - ei.ln_ei(&[z - h], &mut scratch)) / (2.0 * h);
+            let fd = central_difference(|z| ei.ln_ei(&[z], &mut [0.0]), z);
             let error = (g[0] - fd).abs() / fd.abs().max(1e-2);
             worst = worst.max(error);
             assert!(
@@ -875,12 +890,7 @@ fn the_mixture_ei_is_the_predictives_its_gradient_checks_and_its_maximizer_beats
         }
         // With no random restarts SLSQP starts from the evaluated policies
         // that score best, failed ones included, and can only improve on them.
-        let evaluated_best = model
-            .x()
-            .iter()
-            .chain(failures.x())
-            .map(|t| ei.ln_ei(t, &mut g).exp())
-            .fold(f64::NEG_INFINITY, f64::max);
+        let evaluated_best = best_trial_ei(&model, |z| ei.ln_ei(z, &mut [0.0]));
         let (_, from_trials) = ei
             .maximize(
                 &Slsqp::new(vec![0.0], vec![1.0]).expect("a box"),
@@ -933,7 +943,6 @@ fn the_mixture_risk_ei_is_its_targets_gaussian_improvement_and_its_maximizer_bea
     use vbo::acquisition::mixture::{mixture_spread, MixtureRiskImprovement};
     let problem = Slsqp::new(vec![0.0], vec![1.0]).expect("a box");
     let mut g = [0.0];
-    let mut scratch = [0.0];
     let mut worst = 0.0_f64;
     for (seed, fall_cost, slope, kappa) in [
         (1, 3.0, 0.0, 1.5),
@@ -970,9 +979,7 @@ fn the_mixture_risk_ei_is_its_targets_gaussian_improvement_and_its_maximizer_bea
                 "seed {seed}, κ {kappa}, z {z}: {} vs {direct}",
                 ln.exp()
             );
-            let h = 1e-6;
-            let fd =
-                (ei.ln_ei(&[z + h], &mut scratch) - ei.ln_ei(&[z - h], &mut scratch)) / (2.0 * h);
+            let fd = central_difference(|z| ei.ln_ei(&[z], &mut [0.0]), z);
             let error = (g[0] - fd).abs() / fd.abs().max(1e-2);
             worst = worst.max(error);
             assert!(
@@ -981,12 +988,7 @@ fn the_mixture_risk_ei_is_its_targets_gaussian_improvement_and_its_maximizer_bea
                 g[0]
             );
         }
-        let best_trial = model
-            .x()
-            .iter()
-            .chain(failures.x())
-            .map(|t| ei.ln_ei(&model.to_model_space(t), &mut g).exp())
-            .fold(f64::NEG_INFINITY, f64::max);
+        let best_trial = best_trial_ei(&model, |z| ei.ln_ei(z, &mut [0.0]));
         let (_, from_trials) = ei
             .maximize(&problem, 0, &mut ChaCha8Rng::seed_from_u64(9))
             .expect("maximizes from the trials alone");
