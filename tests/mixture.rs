@@ -1250,6 +1250,59 @@ fn a_risk_ei_phase_on_a_mixture_scenario_searches_the_mixtures_risk_ei() {
     );
 }
 
+/// A batch on a mixture scenario says what its members do not see: `vbo
+/// run --workers 2` warns once, one worker does not, and `vbo suggest
+/// --count 3` warns where `--count 1` does not.
+#[test]
+fn a_batch_on_a_mixture_scenario_warns_that_its_members_do_not_see_the_falls() {
+    let scenario = vbo::Scenario::parse(MIXTURE_RUN, "mixture-run.toml").expect("scenario");
+    let caveat = "with failures = \"mixture\", the members of a batch";
+    for (workers, expected) in [(2, 1), (1, 0)] {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let options = vbo::experiment::RunOptions {
+            seed: 4,
+            out: dir.path().to_owned(),
+            resume: false,
+            force: false,
+            stop: None,
+        };
+        let mut warned = 0;
+        vbo::experiment::run_batched(&scenario, &options, workers, &mut |e| {
+            if let vbo::experiment::Event::Warning(w) = e {
+                warned += usize::from(w.starts_with(caveat));
+            }
+        })
+        .expect("runs");
+        assert_eq!(warned, expected, "workers {workers}");
+    }
+
+    let dir = tempfile::tempdir().expect("temp dir");
+    let hand = dir.path().join("falls.toml");
+    let text = HAND_RUN.replace("restarts = 10\n", "restarts = 10\nfailures = \"mixture\"\n");
+    assert_ne!(text, HAND_RUN);
+    std::fs::write(&hand, text).expect("writes");
+    let data = dir.path().join("trials.csv");
+    let path = |p: &std::path::Path| p.to_str().expect("utf-8").to_owned();
+    for count in ["3", "1"] {
+        let o = vbo(&[
+            "suggest",
+            "--scenario",
+            &path(&hand),
+            "--data",
+            &path(&data),
+            "--count",
+            count,
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(
+            stderr.contains(&format!("warning: {caveat} of {count}")),
+            count == "3",
+            "--count {count}: {stderr}"
+        );
+    }
+}
+
 /// The constant failure cost (too few failures for a regression) is the
 /// sample mean and unbiased variance of the failed trials' costs; one
 /// failure has no spread, and none (or a non-finite cost) gives no failure

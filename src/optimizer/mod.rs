@@ -82,6 +82,16 @@ pub fn stream(seed: u64, index: usize, stream: Stream) -> ChaCha8Rng {
     rng
 }
 
+/// What a batch of `size` trials on `settings` does not see, or `None`:
+/// beside pending trials the failure mixture is not conditioned on them,
+/// so batch members are scored on the cost model of the trials that did
+/// not fail (its kriging believer and local penalties), falls unseen.
+pub fn batch_caveat(settings: &OptimizerSettings, size: usize) -> Option<String> {
+    (size > 1 && settings.surrogate().failures == FailureModel::Mixture).then(|| {
+        format!("with failures = \"mixture\", the members of a batch of {size} beside pending trials are scored on the cost model of the trials that did not fail (falls unseen); one trial at a time searches the mixture")
+    })
+}
+
 /// The next policy to try and how it was chosen.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Suggestion {
