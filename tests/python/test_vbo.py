@@ -7,6 +7,7 @@ import math
 import threading
 import time
 import tomllib
+import warnings
 
 import numpy as np
 import pytest
@@ -296,3 +297,18 @@ def test_the_vbo_plus_preset_runs_the_ei_phase_as_the_risk_ei():
     assert phases == ["random"] * 3 + ["risk_ei"] * 2
     with pytest.raises(ValueError, match='unknown preset "plus"'):
         vbo.Optimizer(box, phases=[("random", 2)], preset="plus")
+
+
+def test_a_batch_on_a_mixture_scenario_warns_that_its_members_do_not_see_falls(tmp_path):
+    text = FIG1.read_text(encoding="utf-8")
+    mixture = text.replace('[surrogate]\nkind = "vhgp"\n', '[surrogate]\nkind = "vhgp"\nfailures = "mixture"\n')
+    assert mixture != text
+    path = tmp_path / "mixture.toml"
+    path.write_text(mixture, encoding="utf-8")
+    opt = vbo.Optimizer.from_scenario(path, seed=3)
+    with pytest.warns(UserWarning, match='failures = "mixture", the members of a batch of 3'):
+        assert len(opt.ask(3)) == 3
+    plain = vbo.Optimizer.from_scenario(FIG1, seed=3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert len(plain.ask(3)) == 3

@@ -141,7 +141,9 @@ class Optimizer:
         until `tell` (or `fail`) records each, in any order; while trials
         are pending, the next `ask` believes them (each counts as a trial
         that returned the model's predicted mean, and EI avoids it), so the
-        policies spread instead of piling up."""
+        policies spread instead of piling up. On a scenario with
+        `failures = "mixture"` it warns (`UserWarning`) that the members
+        are scored on the cost model of the trials that did not fail."""
     def tell(self, params: Mapping[str, float], cost: float) -> None:
         """Records the cost of a trial of `params`.
 
