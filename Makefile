@@ -254,20 +254,26 @@ $(R)/study-ubot/summary.md: scenarios/fig6-ubot.toml $(VBO)
 
 # The failure cost became a regression on the policy after the block above
 # had been seen, so every method is judged again on seeds no setting saw.
-$(R)/study-ubot-heldout/summary.md: scenarios/fig6-ubot.toml $(VBO)
+# Each later uBot folder starts from the first one's truth grid (the same
+# seed and settings give the same file), which saves half an hour a folder.
+UBOT_TRUTH = mkdir -p $(@D)/truth && cp $(R)/study-ubot/truth/*.csv $(@D)/truth/
+$(R)/study-ubot-heldout/summary.md: scenarios/fig6-ubot.toml $(VBO) $(R)/study-ubot/summary.md
 	rm -rf $(@D)
+	$(UBOT_TRUTH)
 	$(VBO) study $< --methods vbo,vbo-plus,vbo-mixture,vbo-plus-mixture,bo,random --seeds 101..120 \
 	    --truth-resolution 8 --truth-grid-repeat 20 --truth-repeat 10 --out $(@D)
 
 # Issue #20's risk rule on the failure mixture (lambda = 1, chosen on the
 # other scenarios before the uBot ran), against eq. 19 on the same runs.
-$(R)/study-ubot-risk/summary.md: scenarios/fig6-ubot.toml $(VBO)
+$(R)/study-ubot-risk/summary.md: scenarios/fig6-ubot.toml $(VBO) $(R)/study-ubot/summary.md
 	rm -rf $(@D)
+	$(UBOT_TRUTH)
 	$(VBO) study $< --methods vbo-mixture --seeds 1..20 --ignorance 1 \
 	    --truth-resolution 8 --truth-grid-repeat 20 --truth-repeat 10 --out $(@D)
 
-$(R)/study-ubot-risk-heldout/summary.md: scenarios/fig6-ubot.toml $(VBO)
+$(R)/study-ubot-risk-heldout/summary.md: scenarios/fig6-ubot.toml $(VBO) $(R)/study-ubot/summary.md
 	rm -rf $(@D)
+	$(UBOT_TRUTH)
 	$(VBO) study $< --methods vbo-mixture --seeds 101..120 --ignorance 1 \
 	    --truth-resolution 8 --truth-grid-repeat 20 --truth-repeat 10 --out $(@D)
 
