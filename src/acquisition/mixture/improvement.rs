@@ -7,7 +7,7 @@
 
 use rand::Rng;
 
-use super::{feasible_trials, mixture_spread};
+use super::{feasible_trials, mixture_spread, std_derivative};
 use crate::acquisition::maximize::{best_starts, into_feasible, random_starts};
 use crate::acquisition::{log_expected_improvement, log_gaussian_improvement, HermiteRule};
 use crate::acquisition::{AcquisitionError, MAX_KAPPA};
@@ -83,11 +83,7 @@ impl<'m> MixtureImprovement<'m> {
                 + ok.d_latent_var * s2 * grad.latent_var[d]
                 + ok.d_noise_log_mean * grad.noise_log_mean[d]
                 + ok.d_noise_log_var * grad.noise_log_var[d];
-            let d_std_fail = if std_fail > 0.0 {
-                d_var_fail[d] / (2.0 * std_fail)
-            } else {
-                0.0
-            };
+            let d_std_fail = std_derivative(d_var_fail[d], std_fail);
             let d_fail = -lf.d_margin * d_mean_fail[d] + lf.d_std * d_std_fail;
             g[d] = (wf - wok) * dp[d] + p * wf * d_fail + (1.0 - p) * wok * d_ok;
         }
@@ -166,11 +162,10 @@ impl<'m> MixtureRiskImprovement<'m> {
         };
         let risk = s.risk_var.max(0.0).sqrt();
         let ign = s.ignorance_var.max(0.0).sqrt();
-        let d_std = |dv: f64, std: f64| if std > 0.0 { dv / (2.0 * std) } else { 0.0 };
         let ln = log_gaussian_improvement(self.bar - s.mean - self.kappa * risk, ign);
         for (d, g) in g.iter_mut().enumerate() {
-            let d_margin = -s.d_mean[d] - self.kappa * d_std(s.d_risk_var[d], risk);
-            *g = ln.d_margin * d_margin + ln.d_std * d_std(s.d_ignorance_var[d], ign);
+            let d_margin = -s.d_mean[d] - self.kappa * std_derivative(s.d_risk_var[d], risk);
+            *g = ln.d_margin * d_margin + ln.d_std * std_derivative(s.d_ignorance_var[d], ign);
         }
         ln.ln
     }

@@ -107,6 +107,16 @@ pub fn mixture_moments(
     finite.then_some((mean, var, d_mean, d_var))
 }
 
+/// `∂√v = ∂v / (2 √v)` from `∂v` and `√v`, 0 where `√v` is 0 (a spread
+/// that vanishes has no slope SLSQP can follow).
+fn std_derivative(d_var: f64, std: f64) -> f64 {
+    if std > 0.0 {
+        d_var / (2.0 * std)
+    } else {
+        0.0
+    }
+}
+
 /// `−(E[J] + κ √V[J])` at `z` and its gradient in `z` (`NaN` where the
 /// mixture is not finite, which makes SLSQP drop the start).
 fn cb(model: &Model, failures: &Failures, kappa: f64, z: &[f64], g: &mut [f64]) -> f64 {
@@ -115,8 +125,7 @@ fn cb(model: &Model, failures: &Failures, kappa: f64, z: &[f64], g: &mut [f64]) 
     };
     let std = var.max(0.0).sqrt();
     for ((g, dm), dv) in g.iter_mut().zip(&d_mean).zip(&d_var) {
-        let d_std = if std > 0.0 { dv / (2.0 * std) } else { 0.0 };
-        *g = -(dm + kappa * d_std);
+        *g = -(dm + kappa * std_derivative(*dv, std));
     }
     -(mean + kappa * std)
 }
@@ -200,11 +209,10 @@ fn risk_bound(
     };
     let risk = s.risk_var.max(0.0).sqrt();
     let ign = s.ignorance_var.max(0.0).sqrt();
-    let d_std = |dv: f64, std: f64| if std > 0.0 { dv / (2.0 * std) } else { 0.0 };
     for (d, g) in g.iter_mut().enumerate() {
         *g = -(s.d_mean[d]
-            + kappa * d_std(s.d_risk_var[d], risk)
-            + ignorance * d_std(s.d_ignorance_var[d], ign));
+            + kappa * std_derivative(s.d_risk_var[d], risk)
+            + ignorance * std_derivative(s.d_ignorance_var[d], ign));
     }
     -(s.mean + kappa * risk + ignorance * ign)
 }
