@@ -11,7 +11,7 @@ mod support;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use support::simpson;
-use vbo::acquisition::mixture::{mixture_moments, select_mixture};
+use vbo::acquisition::mixture::{mixture_moments, select_mixture, Mixture};
 use vbo::acquisition::HermiteRule;
 use vbo::acquisition::SelectionRule;
 use vbo::optim::Slsqp;
@@ -206,10 +206,13 @@ fn the_moment_gradients_match_central_differences() {
     for model in [fitted(1), fitted_falling_with(1, 2.0, 2.0)] {
         let failures = model.failures().expect("a failure part");
         for z in [0.05, 0.3, 0.5, 0.62, 0.9] {
-            let (_, _, d_mean, d_var) = mixture_moments(&model, failures, &[z]).expect("finite");
+            let (_, _, d_mean, d_var) =
+                mixture_moments(&Mixture::fitted(&model, failures), &[z]).expect("finite");
             let h = 1e-6;
             let at = |delta: f64| {
-                let (m, v, _, _) = mixture_moments(&model, failures, &[z + delta]).expect("finite");
+                let (m, v, _, _) =
+                    mixture_moments(&Mixture::fitted(&model, failures), &[z + delta])
+                        .expect("finite");
                 (m, v)
             };
             let (up, down) = (at(h), at(-h));
@@ -221,7 +224,8 @@ fn the_moment_gradients_match_central_differences() {
             }
             // The moments are the model's own mixture prediction.
             let m = model.predict_mixture(&[z]).expect("a mixture");
-            let (mean, var, _, _) = mixture_moments(&model, failures, &[z]).expect("finite");
+            let (mean, var, _, _) =
+                mixture_moments(&Mixture::fitted(&model, failures), &[z]).expect("finite");
             assert!((m.mean() - mean).abs() <= 1e-12 * (1.0 + mean.abs()));
             assert!((m.variance() - var).abs() <= 1e-12 * (1.0 + var));
         }
@@ -292,8 +296,9 @@ fn the_risk_and_ignorance_of_the_mixture_add_up_match_a_direct_integral_and_thei
     for model in [fitted(1), fitted_falling_with(1, 2.0, 2.0)] {
         let failures = model.failures().expect("a failure part");
         for z in [0.05, 0.3, 0.5, 0.62, 0.9, 1.3] {
-            let s = mixture_spread(&model, failures, &[z]).expect("finite");
-            let (_, var, _, _) = mixture_moments(&model, failures, &[z]).expect("finite");
+            let s = mixture_spread(&Mixture::fitted(&model, failures), &[z]).expect("finite");
+            let (_, var, _, _) =
+                mixture_moments(&Mixture::fitted(&model, failures), &[z]).expect("finite");
             assert!(
                 (s.risk_var + s.ignorance_var - var).abs() <= 1e-12 * var,
                 "z {z}: {} + {} vs {var}",
@@ -344,8 +349,9 @@ fn the_risk_and_ignorance_of_the_mixture_add_up_match_a_direct_integral_and_thei
             );
 
             let h = 1e-6;
-            let up = mixture_spread(&model, failures, &[z + h]).expect("finite");
-            let down = mixture_spread(&model, failures, &[z - h]).expect("finite");
+            let up = mixture_spread(&Mixture::fitted(&model, failures), &[z + h]).expect("finite");
+            let down =
+                mixture_spread(&Mixture::fitted(&model, failures), &[z - h]).expect("finite");
             for (got, fd) in [
                 (s.d_mean[0], (up.mean - down.mean) / (2.0 * h)),
                 (s.d_risk_var[0], (up.risk_var - down.risk_var) / (2.0 * h)),
@@ -416,7 +422,11 @@ fn the_risk_rule_on_the_mixture_gambles_where_the_trials_are_not_where_none_are(
     assert!(risk.latent_std < cb.latent_std);
     // Each is its rule's maximum over a grid of the box.
     let score = |t: f64, lambda: Option<f64>| {
-        let s = mixture_spread(&model, failures, &model.to_model_space(&[t])).expect("finite");
+        let s = mixture_spread(
+            &Mixture::fitted(&model, failures),
+            &model.to_model_space(&[t]),
+        )
+        .expect("finite");
         match lambda {
             None => -(s.mean - 2.0 * (s.risk_var + s.ignorance_var).sqrt()),
             Some(l) => -(s.mean - 2.0 * s.risk_var.sqrt()) - l * s.ignorance_var.sqrt(),
@@ -444,8 +454,7 @@ fn the_risk_averse_selection_avoids_falls_and_each_maximizes_its_cb() {
     let problem = Slsqp::new(vec![0.0], vec![1.0]).expect("a box");
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     let chosen = select_mixture(
-        &model,
-        failures,
+        &Mixture::fitted(&model, failures),
         &problem,
         SelectionRule::Cb,
         &[2.0, -2.0],
@@ -864,7 +873,8 @@ fn the_mixture_ei_is_the_predictives_its_gradient_checks_and_its_maximizer_beats
     for (seed, fall_cost, slope) in [(1, 3.0, 0.0), (1, 0.8, 0.0), (4, 3.0, 0.0), (1, 0.2, 1.0)] {
         let model = fitted_falling_with(seed, fall_cost, slope);
         let failures = model.failures().expect("a failure part");
-        let ei = MixtureImprovement::new(&model, failures, 0.1, 80).expect("prepares");
+        let ei =
+            MixtureImprovement::new(&Mixture::fitted(&model, failures), 0.1, 80).expect("prepares");
         let mut largest_share = 0.0_f64;
         for z in [0.02, 0.25, 0.5, 0.58, 0.8, 0.97] {
             let ln = ei.ln_ei(&[z], &mut g);
@@ -909,7 +919,8 @@ fn the_mixture_ei_is_the_predictives_its_gradient_checks_and_its_maximizer_beats
     }
     let model = fitted(1);
     let failures = model.failures().expect("a failure part");
-    let ei = MixtureImprovement::new(&model, failures, 0.1, 80).expect("prepares");
+    let ei =
+        MixtureImprovement::new(&Mixture::fitted(&model, failures), 0.1, 80).expect("prepares");
     let problem = Slsqp::new(vec![0.0], vec![1.0]).expect("a box");
     let (z, value) = ei
         .maximize(&problem, 25, &mut ChaCha8Rng::seed_from_u64(9))
@@ -927,7 +938,7 @@ fn the_mixture_ei_is_the_predictives_its_gradient_checks_and_its_maximizer_beats
     let there = ei.ln_ei(&z, &mut g).exp();
     assert!((there - value).abs() <= 1e-12 * value, "{there} vs {value}");
     assert!(matches!(
-        MixtureImprovement::new(&model, failures, f64::NAN, 80),
+        MixtureImprovement::new(&Mixture::fitted(&model, failures), f64::NAN, 80),
         Err(vbo::acquisition::AcquisitionError::InvalidSetting { .. })
     ));
 }
@@ -953,9 +964,10 @@ fn the_mixture_risk_ei_is_its_targets_gaussian_improvement_and_its_maximizer_bea
         let model = fitted_falling_with(seed, fall_cost, slope);
         let failures = model.failures().expect("a failure part");
         let xi = 0.1;
-        let ei = MixtureRiskImprovement::new(&model, failures, kappa, xi).expect("prepares");
+        let ei = MixtureRiskImprovement::new(&Mixture::fitted(&model, failures), kappa, xi)
+            .expect("prepares");
         let target = |z: f64| {
-            let s = mixture_spread(&model, failures, &[z]).expect("finite");
+            let s = mixture_spread(&Mixture::fitted(&model, failures), &[z]).expect("finite");
             (s.mean + kappa * s.risk_var.sqrt(), s.ignorance_var)
         };
         let least = model
@@ -1011,10 +1023,126 @@ fn the_mixture_risk_ei_is_its_targets_gaussian_improvement_and_its_maximizer_bea
     let failures = model.failures().expect("a failure part");
     for (kappa, xi) in [(f64::NAN, 0.1), (1e9, 0.1), (1.5, f64::INFINITY)] {
         assert!(
-            MixtureRiskImprovement::new(&model, failures, kappa, xi).is_err(),
+            MixtureRiskImprovement::new(&Mixture::fitted(&model, failures), kappa, xi).is_err(),
             "κ {kappa}, ξ {xi}"
         );
     }
+}
+
+/// Beside a pending policy the mixture's cost model is its believer: the
+/// mixture's mean stays the fitted one's everywhere (a cost believed at
+/// the mean moves no mean) and its variance shrinks, most at the pending
+/// policy; the bars take in the pending policy, here the least mean of
+/// all; the pending policy's ball takes the EIs more than 20 nats down at
+/// its centre; and the penalized EIs' gradients check against central
+/// differences, inside the ball and beyond it.
+#[test]
+fn the_believing_mixture_keeps_its_mean_and_its_penalized_eis_check() {
+    use vbo::acquisition::exclusions;
+    use vbo::acquisition::mixture::{mixture_spread, MixtureImprovement, MixtureRiskImprovement};
+    let model = fitted(1);
+    let failures = model.failures().expect("a failure part");
+    let fitted_mixture = Mixture::fitted(&model, failures);
+    let mean = |t: &[f64]| model.predict_mixture(t).expect("a mixture").mean();
+    // The pending policy: the fitted mixture's least mean on a grid, below
+    // every trial's, so that the EI's bar must come from it.
+    let theta_p = (0..=1000)
+        .map(|i| f64::from(i) / 1000.0)
+        .min_by(|a, b| mean(&[*a]).total_cmp(&mean(&[*b])))
+        .expect("a grid");
+    let pending = vec![vec![theta_p]];
+    let least_trial = model
+        .x()
+        .iter()
+        .chain(failures.x())
+        .map(|t| mean(t))
+        .fold(f64::INFINITY, f64::min);
+    assert!(mean(&pending[0]) < least_trial, "{theta_p}");
+    let believer = model.believer(&pending).expect("believes");
+    let believing = Mixture::believing(&model, failures, &believer, &pending);
+    let zp = model.to_model_space(&pending[0])[0];
+    for i in 0..=200 {
+        let z = f64::from(i) / 200.0;
+        let (m0, v0, _, _) = mixture_moments(&fitted_mixture, &[z]).expect("finite");
+        let (m1, v1, _, _) = mixture_moments(&believing, &[z]).expect("finite");
+        assert!(
+            (m1 - m0).abs() <= 1e-9 * m0.abs().max(1.0),
+            "z {z}: {m1} vs {m0}"
+        );
+        assert!(v1 <= v0 * (1.0 + 1e-12), "z {z}: {v1} vs {v0}");
+    }
+    let (_, v0, _, _) = mixture_moments(&fitted_mixture, &[zp]).expect("finite");
+    let (_, v1, _, _) = mixture_moments(&believing, &[zp]).expect("finite");
+    println!("at the pending policy θ = {theta_p}: variance {v0:.6} → {v1:.6}");
+    assert!(v1 < v0 * (1.0 - 1e-6), "{v1} vs {v0}");
+
+    let balls = exclusions(model.surrogate(), &[vec![zp]]);
+    let scale = 0.1 * model.surrogate().cost_signal_std() * model.output_transform().std;
+    let open = MixtureImprovement::new(&believing, 0.1, 80).expect("prepares");
+    let ei = MixtureImprovement::new(&believing, 0.1, 80)
+        .expect("prepares")
+        .excluding(balls.clone());
+    let bar = mean(&pending[0]) + scale;
+    assert!(
+        (ei.bar() - bar).abs() <= 1e-12 * bar.abs(),
+        "{} vs {bar}",
+        ei.bar()
+    );
+    let kappa = 1.5;
+    let target = |z: &[f64]| {
+        let s = mixture_spread(&believing, z).expect("finite");
+        s.mean + kappa * s.risk_var.max(0.0).sqrt()
+    };
+    let risk_open = MixtureRiskImprovement::new(&believing, kappa, 0.1).expect("prepares");
+    let risk = MixtureRiskImprovement::new(&believing, kappa, 0.1)
+        .expect("prepares")
+        .excluding(balls.clone());
+    let least_target = model
+        .x()
+        .iter()
+        .chain(failures.x())
+        .chain(&pending)
+        .map(|t| target(&model.to_model_space(t)))
+        .fold(f64::INFINITY, f64::min);
+    let risk_bar = least_target + scale;
+    assert!(
+        (risk.bar() - risk_bar).abs() <= 1e-12 * risk_bar.abs(),
+        "{} vs {risk_bar}",
+        risk.bar()
+    );
+    let mut g = [0.0];
+    let centre = [
+        (ei.ln_ei(&[zp], &mut g), open.ln_ei(&[zp], &mut g)),
+        (risk.ln_ei(&[zp], &mut g), risk_open.ln_ei(&[zp], &mut g)),
+    ];
+    for (penalized, free) in centre {
+        assert!(penalized <= free - 20.0, "{penalized} vs {free}");
+    }
+    let radius = balls[0].radius;
+    println!("ball radius {radius:.4} about z = {zp:.4}");
+    // The relative error of `ln`'s gradient at `z` against central
+    // differences of its value.
+    let gradient_error = |ln: &dyn Fn(&[f64], &mut [f64]) -> f64, z: f64| {
+        let mut g = [0.0];
+        assert!(ln(&[z], &mut g).is_finite(), "z {z}");
+        let fd = central_difference(|z| ln(&[z], &mut [0.0]), z);
+        (g[0] - fd).abs() / fd.abs().max(1e-2)
+    };
+    let mut worst = 0.0_f64;
+    for offset in [-3.0, -1.0, -0.5, -0.1, 0.1, 0.5, 1.0, 3.0] {
+        let z = zp + offset * radius;
+        if !(0.0..=1.0).contains(&z) {
+            continue;
+        }
+        for error in [
+            gradient_error(&|z, g| ei.ln_ei(z, g), z),
+            gradient_error(&|z, g| risk.ln_ei(z, g), z),
+        ] {
+            worst = worst.max(error);
+            assert!(error <= 1e-5, "z {z}: relative error {error}");
+        }
+    }
+    println!("worst relative gradient error {worst:.2e}");
 }
 
 /// A simulated objective whose trials fail one time in three, recorded
@@ -1131,8 +1259,7 @@ fn a_run_with_failures_mixture_searches_and_selects_on_the_mixture() {
     let problem = Slsqp::new(vec![0.0], vec![1.0]).expect("a box");
     let (fitted, mut rng) = refit(&rows, 10, true);
     let ei = MixtureImprovement::new(
-        &fitted,
-        fitted.failures().expect("a failure part"),
+        &Mixture::fitted(&fitted, fitted.failures().expect("a failure part")),
         0.1,
         vbo::acquisition::DEFAULT_NODES,
     )
@@ -1145,8 +1272,15 @@ fn a_run_with_failures_mixture_searches_and_selects_on_the_mixture() {
     // the mixture fitted to the 16 trials before it.
     let (fitted, mut rng) = refit(&rows, 16, false);
     let f = fitted.failures().expect("a failure part");
-    let chosen = select_mixture(&fitted, f, &problem, SelectionRule::Cb, &[1.0], 5, &mut rng)
-        .expect("selects");
+    let chosen = select_mixture(
+        &Mixture::fitted(&fitted, f),
+        &problem,
+        SelectionRule::Cb,
+        &[1.0],
+        5,
+        &mut rng,
+    )
+    .expect("selects");
     let trial_17: f64 = rows[17][2].parse().expect("x");
     assert_eq!(fitted.from_model_space(&chosen[0].z)[0], trial_17);
 
@@ -1225,7 +1359,8 @@ fn a_risk_ei_phase_on_a_mixture_scenario_searches_the_mixtures_risk_ei() {
     let problem = Slsqp::new(vec![0.0], vec![1.0]).expect("a box");
     let (fitted, rng) = refit(&rows, 10, false);
     let failures = fitted.failures().expect("a failure part");
-    let ei = MixtureRiskImprovement::new(&fitted, failures, 1.5, 0.1).expect("prepares");
+    let ei = MixtureRiskImprovement::new(&Mixture::fitted(&fitted, failures), 1.5, 0.1)
+        .expect("prepares");
     let (z, _) = ei
         .maximize(&problem, 5, &mut rng.clone())
         .expect("maximizes");
@@ -1250,56 +1385,85 @@ fn a_risk_ei_phase_on_a_mixture_scenario_searches_the_mixtures_risk_ei() {
     );
 }
 
-/// A batch on a mixture scenario says what its members do not see: `vbo
-/// run --workers 2` warns once, one worker does not, and `vbo suggest
-/// --count 3` warns where `--count 1` does not.
+/// A batch on a mixture scenario searches the mixture beside its pending
+/// trials. In `vbo run --workers 2`, the second member of each batch is the
+/// maximizer of the mixture's criterion on the mixture fitted to the trials
+/// before the batch, its cost model believing the first member, with the
+/// first member's local penalty on the EI: for an `ei` batch
+/// (trials 11-12) the mixture's EI, for a `cb` batch (17-18) its CB. The
+/// cost model's own believer would have picked elsewhere, so the test fails
+/// without the mixture's batch path.
 #[test]
-fn a_batch_on_a_mixture_scenario_warns_that_its_members_do_not_see_the_falls() {
+fn a_batch_on_a_mixture_scenario_searches_the_mixture_believing_its_pending_trials() {
+    use vbo::acquisition::mixture::MixtureImprovement;
+    use vbo::acquisition::{exclusions, maximize_excluding, Criterion};
     let scenario = vbo::Scenario::parse(MIXTURE_RUN, "mixture-run.toml").expect("scenario");
-    let caveat = "with failures = \"mixture\", the members of a batch";
-    for (workers, expected) in [(2, 1), (1, 0)] {
-        let dir = tempfile::tempdir().expect("temp dir");
-        let options = vbo::experiment::RunOptions {
-            seed: 4,
-            out: dir.path().to_owned(),
-            resume: false,
-            force: false,
-            stop: None,
-        };
-        let mut warned = 0;
-        vbo::experiment::run_batched(&scenario, &options, workers, &mut |e| {
-            if let vbo::experiment::Event::Warning(w) = e {
-                warned += usize::from(w.starts_with(caveat));
-            }
-        })
-        .expect("runs");
-        assert_eq!(warned, expected, "workers {workers}");
-    }
-
     let dir = tempfile::tempdir().expect("temp dir");
-    let hand = dir.path().join("falls.toml");
-    let text = HAND_RUN.replace("restarts = 10\n", "restarts = 10\nfailures = \"mixture\"\n");
-    assert_ne!(text, HAND_RUN);
-    std::fs::write(&hand, text).expect("writes");
-    let data = dir.path().join("trials.csv");
-    let path = |p: &std::path::Path| p.to_str().expect("utf-8").to_owned();
-    for count in ["3", "1"] {
-        let o = vbo(&[
-            "suggest",
-            "--scenario",
-            &path(&hand),
-            "--data",
-            &path(&data),
-            "--count",
-            count,
-        ]);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let stderr = String::from_utf8_lossy(&o.stderr);
+    let options = vbo::experiment::RunOptions {
+        seed: 4,
+        out: dir.path().to_owned(),
+        resume: false,
+        force: false,
+        stop: None,
+    };
+    vbo::experiment::run_batched(&scenario, &options, 2, &mut |_| {}).expect("runs");
+    let journal = std::fs::read_to_string(dir.path().join("evaluations.csv")).expect("journal");
+    let rows = rows(&journal);
+    let x = |trial: usize| -> f64 { rows[trial][2].parse().expect("x") };
+    let problem = Slsqp::new(vec![0.0], vec![1.0]).expect("a box");
+    for (first, coin) in [(11, true), (17, false)] {
+        // The batch's model: fitted on the first member's stream.
+        let (fitted, _) = refit(&rows, first - 1, coin);
+        let failures = fitted.failures().expect("a failure part");
+        let pending = vec![vec![x(first)]];
+        let believer = fitted.believer(&pending).expect("believes");
+        let mixture = Mixture::believing(&fitted, failures, &believer, &pending);
+        let balls = exclusions(fitted.surrogate(), &[fitted.to_model_space(&pending[0])]);
+        let mut rng = vbo::optimizer::stream(4, first, vbo::optimizer::Stream::Suggest);
+        if coin {
+            let _epsilon_coin: f64 = rng.gen();
+        }
+        let (z, cost_only) = if coin {
+            let ei = MixtureImprovement::new(&mixture, 0.1, vbo::acquisition::DEFAULT_NODES)
+                .expect("prepares")
+                .excluding(balls.clone());
+            let (z, _) = ei
+                .maximize(&problem, 5, &mut rng.clone())
+                .expect("maximizes");
+            let criterion = Criterion::vhgp_ei(0.1);
+            let other = maximize_excluding(&believer, &criterion, &problem, 5, balls, &mut rng)
+                .expect("maximizes");
+            (z, other.z)
+        } else {
+            let chosen = select_mixture(
+                &mixture,
+                &problem,
+                SelectionRule::Cb,
+                &[1.0],
+                5,
+                &mut rng.clone(),
+            )
+            .expect("selects");
+            let criterion = Criterion::Cb { kappa: 1.0 };
+            let other = maximize_excluding(&believer, &criterion, &problem, 5, balls, &mut rng)
+                .expect("maximizes");
+            (chosen[0].z.clone(), other.z)
+        };
+        let second = x(first + 1);
         assert_eq!(
-            stderr.contains(&format!("warning: {caveat} of {count}")),
-            count == "3",
-            "--count {count}: {stderr}"
+            fitted.from_model_space(&z)[0],
+            second,
+            "trial {}",
+            first + 1
         );
+        assert_ne!(second, x(first), "the batch's members differ");
+        let elsewhere = fitted.from_model_space(&cost_only)[0];
+        println!(
+            "trial {}: {second:.4}, beside {:.4}; the cost model's believer: {elsewhere:.4}",
+            first + 1,
+            x(first)
+        );
+        assert!((elsewhere - second).abs() > 1e-3, "{elsewhere} vs {second}");
     }
 }
 
@@ -1337,8 +1501,7 @@ fn the_mixture_cb_takes_kappa_up_to_its_limit() {
     let problem = Slsqp::new(vec![0.0], vec![1.0]).expect("a box");
     let select = |kappa: f64| {
         select_mixture(
-            &model,
-            failures,
+            &Mixture::fitted(&model, failures),
             &problem,
             SelectionRule::Cb,
             &[kappa],

@@ -87,9 +87,6 @@ pub(crate) fn suggest(args: SuggestArgs) -> anyhow::Result<()> {
             args.data.display()
         );
     }
-    if let Some(caveat) = vbo::optimizer::batch_caveat(scenario.settings(), next.len()) {
-        eprintln!("warning: {caveat}");
-    }
     let names = scenario.space().names();
     let mut text = String::new();
     if args.format == Format::Csv {

@@ -231,9 +231,6 @@ pub fn run_batched(
     let layout = journal_layout(scenario);
     let falls = fall_column(&layout);
     let mut optimizer = Optimizer::new(scenario.settings().clone(), options.seed);
-    if let Some(caveat) = optimizer::batch_caveat(scenario.settings(), workers) {
-        progress(&Event::Warning(caveat));
-    }
     let metadata = options.out.join("vbo-run.json");
     let mut journal = if options.resume && evaluations.exists() {
         check_seed(&metadata, options.seed, workers)?;

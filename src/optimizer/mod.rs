@@ -18,6 +18,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
+mod search;
 mod selection;
 mod settings;
 
@@ -29,7 +30,7 @@ pub use settings::{
     MAX_COST, MAX_NODES, PLUS_KAPPA,
 };
 
-use crate::acquisition::{self, AcquisitionError, Criterion, SelectionRule};
+use crate::acquisition::{AcquisitionError, Criterion, SelectionRule};
 use crate::design::{self, Design};
 use crate::optim::{uniform_start, OptimError, Slsqp};
 use crate::space::{self, PolicyError};
@@ -80,16 +81,6 @@ pub fn stream(seed: u64, index: usize, stream: Stream) -> ChaCha8Rng {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(2 * index as u64 + stream as u64);
     rng
-}
-
-/// What a batch of `size` trials on `settings` does not see, or `None`:
-/// beside pending trials the failure mixture is not conditioned on them,
-/// so batch members are scored on the cost model of the trials that did
-/// not fail (its kriging believer and local penalties), falls unseen.
-pub fn batch_caveat(settings: &OptimizerSettings, size: usize) -> Option<String> {
-    (size > 1 && settings.surrogate().failures == FailureModel::Mixture).then(|| {
-        format!("with failures = \"mixture\", the members of a batch of {size} beside pending trials are scored on the cost model of the trials that did not fail (falls unseen); one trial at a time searches the mixture")
-    })
 }
 
 /// The next policy to try and how it was chosen.
@@ -419,48 +410,13 @@ impl Optimizer {
             Some(model) => model,
             None => model.insert(self.fit_with(&mut rng, self.flags())?),
         };
-        let restarts = self.settings.acquisition().restarts;
-        let problem = model_space(model)?;
-        let nodes = self.settings.acquisition().nodes;
-        let mixture = model.failures().filter(|_| believed.is_empty());
-        let z = if let (Some(f), Criterion::VhgpEi { xi, .. } | Criterion::GpEi { xi }) =
-            (mixture, criterion)
-        {
-            acquisition::mixture::MixtureImprovement::new(model, f, xi, nodes)?
-                .maximize(&problem, restarts, &mut rng)?
-                .0
-        } else if let (Some(f), Criterion::RiskEi { kappa, xi }) = (mixture, criterion) {
-            acquisition::mixture::MixtureRiskImprovement::new(model, f, kappa, xi)?
-                .maximize(&problem, restarts, &mut rng)?
-                .0
-        } else if let (Some(f), Criterion::Cb { kappa }) = (mixture, criterion) {
-            let chosen = acquisition::mixture::select_mixture(
-                model,
-                f,
-                &problem,
-                acquisition::SelectionRule::Cb,
-                &[kappa],
-                restarts,
-                &mut rng,
-            )?;
-            chosen.into_iter().next().map_or_else(Vec::new, |c| c.z)
-        } else if believed.is_empty() {
-            acquisition::maximize(model.surrogate(), &criterion, &problem, restarts, &mut rng)?.z
-        } else {
-            let believer = model
-                .believer(believed)
-                .map_err(|source| BoError::Pending {
-                    pending: believed.len(),
-                    source,
-                })?;
-            let believed_z: Vec<Vec<f64>> =
-                believed.iter().map(|t| model.to_model_space(t)).collect();
-            let exclusions = acquisition::exclusions(model.surrogate(), &believed_z);
-            acquisition::maximize_excluding(
-                &believer, &criterion, &problem, restarts, exclusions, &mut rng,
-            )?
-            .z
-        };
+        let z = search::maximize(
+            model,
+            &criterion,
+            believed,
+            self.settings.acquisition(),
+            &mut rng,
+        )?;
         Ok(Suggestion {
             theta: self.settings.space().clamp(model.from_model_space(&z)),
             phase,

@@ -6,6 +6,7 @@
 use rand::Rng;
 
 use super::{model_space, BoError};
+use crate::acquisition::mixture::Mixture;
 use crate::acquisition::{self, SelectionRule, Spread};
 use crate::surrogate::model::{Failures, Model};
 
@@ -111,9 +112,9 @@ fn select_mixture<R: Rng + ?Sized>(
     restarts: usize,
     rng: &mut R,
 ) -> Result<Vec<RiskSelection>, BoError> {
+    let mixture = Mixture::fitted(model, failures);
     let chosen = acquisition::mixture::select_mixture(
-        model,
-        failures,
+        &mixture,
         &model_space(model)?,
         rule,
         kappas,
@@ -125,11 +126,8 @@ fn select_mixture<R: Rng + ?Sized>(
         .map(|s| {
             let theta = in_box(model, &s.z);
             let m = model.predict_mixture(&theta).unwrap_or(s.prediction);
-            let spread = acquisition::mixture::mixture_spread(
-                model,
-                failures,
-                &model.to_model_space(&theta),
-            );
+            let spread =
+                acquisition::mixture::mixture_spread(&mixture, &model.to_model_space(&theta));
             let (noise_var, latent_var) =
                 spread.map_or((f64::NAN, f64::NAN), |s| (s.risk_var, s.ignorance_var));
             RiskSelection {

@@ -99,9 +99,9 @@ impl PyOptimizer {
     /// ``fail``) records each, in any order; while trials are pending, the
     /// next ``ask`` believes them (each counts as a trial that returned the
     /// model's predicted mean, and EI avoids it), so the policies spread
-    /// instead of piling up. On a scenario with ``failures = "mixture"`` a
-    /// batch warns (``UserWarning``) that its members are scored on the cost
-    /// model of the trials that did not fail.
+    /// instead of piling up. On a scenario with ``failures = "mixture"`` the
+    /// members search the failure mixture, its cost model believing the
+    /// pending trials.
     #[pyo3(signature = (n = None))]
     fn ask<'py>(&mut self, py: Python<'py>, n: Option<usize>) -> PyResult<Bound<'py, PyAny>> {
         let session = &mut self.session;
@@ -109,12 +109,6 @@ impl PyOptimizer {
             let suggestion = raised(py.detach(|| session.suggest()))?;
             return Ok(named(py, self.session.parameters(), &suggestion.theta)?.into_any());
         };
-        if let Some(caveat) = crate::optimizer::batch_caveat(session.optimizer().settings(), n) {
-            let message =
-                std::ffi::CString::new(caveat).map_err(|e| PyValueError::new_err(e.to_string()))?;
-            let category = py.get_type::<pyo3::exceptions::PyUserWarning>();
-            PyErr::warn(py, &category, &message, 1)?;
-        }
         let batch = raised(py.detach(|| session.suggest_batch(n)))?;
         let list = PyList::empty(py);
         for s in &batch {

@@ -299,16 +299,60 @@ def test_the_vbo_plus_preset_runs_the_ei_phase_as_the_risk_ei():
         vbo.Optimizer(box, phases=[("random", 2)], preset="plus")
 
 
-def test_a_batch_on_a_mixture_scenario_warns_that_its_members_do_not_see_falls(tmp_path):
-    text = FIG1.read_text(encoding="utf-8")
-    mixture = text.replace('[surrogate]\nkind = "vhgp"\n', '[surrogate]\nkind = "vhgp"\nfailures = "mixture"\n')
-    assert mixture != text
+MIXTURE_BATCH = """
+name = "mixture-batch"
+
+[objective]
+kind = "two_minima"
+
+[[parameters]]
+name = "x"
+low = 0.0
+high = 1.0
+
+[surrogate]
+kind = "vhgp"
+restarts = 3
+failures = "mixture"
+
+[[phases]]
+kind = "random"
+count = 10
+
+[[phases]]
+kind = "ei"
+count = 10
+xi = 0.1
+epsilon = 0.0
+
+[acquisition]
+restarts = 5
+
+[failures]
+policy = "penalty"
+penalty = 3.0
+"""
+
+
+def test_a_batch_on_a_mixture_scenario_spreads_its_members_without_a_warning(tmp_path):
     path = tmp_path / "mixture.toml"
-    path.write_text(mixture, encoding="utf-8")
+    path.write_text(MIXTURE_BATCH, encoding="utf-8")
     opt = vbo.Optimizer.from_scenario(path, seed=3)
-    with pytest.warns(UserWarning, match='failures = "mixture", the members of a batch of 3'):
-        assert len(opt.ask(3)) == 3
-    plain = vbo.Optimizer.from_scenario(FIG1, seed=3)
+    fell = 0
+    for _ in range(10):
+        params = opt.ask()
+        if params["x"] > 0.6:
+            opt.fail(params, "fell")
+            fell += 1
+        else:
+            opt.tell(params, (params["x"] - 0.3) ** 2)
+    # Both parts of the mixture have trials to learn from.
+    assert 1 <= fell <= 8
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        assert len(plain.ask(3)) == 3
+        batch = opt.ask(3)
+    # Trials 11-13: the EI phase (no ε coin), on the mixture.
+    assert opt.trials == 10
+    xs = [p["x"] for p in batch]
+    assert len(set(xs)) == 3, xs
+    assert all(0.0 <= x <= 1.0 for x in xs), xs

@@ -7,46 +7,52 @@
 
 use rand::Rng;
 
-use super::{feasible_trials, mixture_spread, std_derivative};
+use super::{mixture_spread, std_derivative, Mixture};
 use crate::acquisition::maximize::{best_starts, into_feasible, random_starts};
+use crate::acquisition::penalty::{log_penalty, Exclusion};
 use crate::acquisition::{log_expected_improvement, log_gaussian_improvement, HermiteRule};
 use crate::acquisition::{AcquisitionError, MAX_KAPPA};
 use crate::optim::{self, Slsqp};
-use crate::surrogate::model::{Failures, Model};
 
 /// The failure mixture's expected improvement, prepared at one incumbent:
 /// `EI = p EI_fail + (1 − p) EI_ok` over the bar `J_best + ξ σ_f s_y`,
 /// with `J_best` the least mixture mean over the evaluated policies
-/// (failed ones included), `σ_f` the cost kernel's signal std and `s_y`
+/// (failed ones included) and the pending ones, `σ_f` the cost kernel's
+/// signal std and `s_y`
 /// the output transform's std (so ξ means what it means for eq. 12).
 /// Maximized through `ln EI`, whose gradient in `z` is
 /// `(w_f − w_ok) ∂p + p w_f ∂L_f + (1 − p) w_ok ∂L_ok`, with `L = ln EI`
 /// of each part and `w = e^{L − ln EI}`.
 pub struct MixtureImprovement<'m> {
-    model: &'m Model,
-    failures: &'m Failures,
+    mixture: Mixture<'m>,
     rule: HermiteRule,
     /// `J_best + ξ σ_f s_y`.
     bar: f64,
+    exclusions: Vec<Exclusion>,
 }
 
 impl<'m> MixtureImprovement<'m> {
     /// Checks ξ, finds the incumbent and builds an `nodes`-point rule.
-    pub fn new(
-        model: &'m Model,
-        failures: &'m Failures,
-        xi: f64,
-        nodes: usize,
-    ) -> Result<Self, AcquisitionError> {
-        let bar = bar(model, failures, xi, "the failure mixture's EI", |theta| {
+    pub fn new(mixture: &Mixture<'m>, xi: f64, nodes: usize) -> Result<Self, AcquisitionError> {
+        let model = mixture.model;
+        // The cost model's believer keeps its mean, so the fitted
+        // mixture's mean is the believing one's too.
+        let bar = bar(mixture, xi, "the failure mixture's EI", |theta| {
             model.predict_mixture(theta).map(|m| m.mean())
         })?;
         Ok(Self {
-            model,
-            failures,
+            mixture: *mixture,
             rule: HermiteRule::new(nodes)?,
             bar,
+            exclusions: Vec::new(),
         })
+    }
+
+    /// The same EI multiplied by the local penalties of `exclusions` (the
+    /// pending policies' balls, [`crate::acquisition::penalty`]).
+    pub fn excluding(mut self, exclusions: Vec<Exclusion>) -> Self {
+        self.exclusions = exclusions;
+        self
     }
 
     /// `J_best + ξ σ_f s_y`, the bar a trial improves on.
@@ -54,12 +60,14 @@ impl<'m> MixtureImprovement<'m> {
         self.bar
     }
 
-    /// `ln EI` at `z` (model space) and its gradient in `g`; `NaN` where a
-    /// part is not finite.
+    /// `ln EI` at `z` (model space), with the pending policies' log
+    /// penalties, and its gradient in `g`; `NaN` where a part is not
+    /// finite.
     pub fn ln_ei(&self, z: &[f64], g: &mut [f64]) -> f64 {
-        let (p, dp) = self.failures.classifier().probability_with_gradient(z);
-        let (pred, grad) = self.model.surrogate().predict_with_gradient(z);
-        let out = self.model.output_transform();
+        let failures = self.mixture.failures;
+        let (p, dp) = failures.classifier().probability_with_gradient(z);
+        let (pred, grad) = self.mixture.cost.predict_with_gradient(z);
+        let out = self.mixture.model.output_transform();
         let s2 = out.std * out.std;
         let ok = log_expected_improvement(
             self.bar - (out.mean + out.std * pred.latent_mean),
@@ -68,7 +76,7 @@ impl<'m> MixtureImprovement<'m> {
             pred.noise_log_var,
             &self.rule,
         );
-        let (fail, d_mean_fail, d_var_fail) = self.failures.cost().at_with_gradient(z);
+        let (fail, d_mean_fail, d_var_fail) = failures.cost().at_with_gradient(z);
         let std_fail = fail.var.max(0.0).sqrt();
         let lf = log_gaussian_improvement(self.bar - fail.mean, std_fail);
         let (a, b) = (p.ln() + lf.ln, (1.0 - p).ln() + ok.ln);
@@ -87,7 +95,7 @@ impl<'m> MixtureImprovement<'m> {
             let d_fail = -lf.d_margin * d_mean_fail[d] + lf.d_std * d_std_fail;
             g[d] = (wf - wok) * dp[d] + p * wf * d_fail + (1.0 - p) * wok * d_ok;
         }
-        ln
+        penalized(&self.exclusions, ln, z, g)
     }
 
     /// The policy maximizing the mixture's EI over `problem` (model space),
@@ -100,7 +108,7 @@ impl<'m> MixtureImprovement<'m> {
         restarts: usize,
         rng: &mut R,
     ) -> Result<(Vec<f64>, f64), AcquisitionError> {
-        maximize_ln(self.model, self.failures, problem, restarts, rng, |z, g| {
+        maximize_ln(&self.mixture, problem, restarts, rng, |z, g| {
             self.ln_ei(z, g)
         })
     }
@@ -109,27 +117,23 @@ impl<'m> MixtureImprovement<'m> {
 /// The risk EI ([`crate::acquisition::Criterion::RiskEi`]) on the failure
 /// mixture: the improvement of the target `t = E[J] + κ √V_risk` over the
 /// bar `t_best + ξ σ_f s_y` (`t_best` the least target over the evaluated
-/// policies, failed ones included), with the target's latent spread
+/// policies, failed ones included, and the pending ones), with the
+/// target's latent spread
 /// `√V_ign` as its std (the split of [`super`]'s module doc):
 /// `EI = s ψ(m / s)`, `m = bar − t`, `s = √V_ign` (eq. 5). As on a VHGP,
 /// the noise (here: a fall's chance and a recovery's scatter) is what κ
 /// prices, and only what more trials would settle is integrated.
 pub struct MixtureRiskImprovement<'m> {
-    model: &'m Model,
-    failures: &'m Failures,
+    mixture: Mixture<'m>,
     kappa: f64,
     /// `t_best + ξ σ_f s_y`.
     bar: f64,
+    exclusions: Vec<Exclusion>,
 }
 
 impl<'m> MixtureRiskImprovement<'m> {
     /// Checks κ and ξ and finds the incumbent.
-    pub fn new(
-        model: &'m Model,
-        failures: &'m Failures,
-        kappa: f64,
-        xi: f64,
-    ) -> Result<Self, AcquisitionError> {
+    pub fn new(mixture: &Mixture<'m>, kappa: f64, xi: f64) -> Result<Self, AcquisitionError> {
         const CRITERION: &str = "the failure mixture's risk EI";
         if !(kappa.is_finite() && kappa.abs() <= MAX_KAPPA) {
             return Err(AcquisitionError::KappaRange {
@@ -137,16 +141,22 @@ impl<'m> MixtureRiskImprovement<'m> {
                 kappa,
             });
         }
-        let bar = bar(model, failures, xi, CRITERION, |theta| {
-            mixture_spread(model, failures, &model.to_model_space(theta))
+        let bar = bar(mixture, xi, CRITERION, |theta| {
+            mixture_spread(mixture, &mixture.model.to_model_space(theta))
                 .map(|s| s.mean + kappa * s.risk_var.max(0.0).sqrt())
         })?;
         Ok(Self {
-            model,
-            failures,
+            mixture: *mixture,
             kappa,
             bar,
+            exclusions: Vec::new(),
         })
+    }
+
+    /// The same EI multiplied by the local penalties of `exclusions`.
+    pub fn excluding(mut self, exclusions: Vec<Exclusion>) -> Self {
+        self.exclusions = exclusions;
+        self
     }
 
     /// `t_best + ξ σ_f s_y`, the bar a trial's target improves on.
@@ -154,10 +164,11 @@ impl<'m> MixtureRiskImprovement<'m> {
         self.bar
     }
 
-    /// `ln EI` at `z` (model space) and its gradient in `g`; `NaN` where
-    /// the mixture is not finite.
+    /// `ln EI` at `z` (model space), with the pending policies' log
+    /// penalties, and its gradient in `g`; `NaN` where the mixture is not
+    /// finite.
     pub fn ln_ei(&self, z: &[f64], g: &mut [f64]) -> f64 {
-        let Some(s) = mixture_spread(self.model, self.failures, z) else {
+        let Some(s) = mixture_spread(&self.mixture, z) else {
             return f64::NAN;
         };
         let risk = s.risk_var.max(0.0).sqrt();
@@ -167,7 +178,7 @@ impl<'m> MixtureRiskImprovement<'m> {
             let d_margin = -s.d_mean[d] - self.kappa * std_derivative(s.d_risk_var[d], risk);
             *g = ln.d_margin * d_margin + ln.d_std * std_derivative(s.d_ignorance_var[d], ign);
         }
-        ln.ln
+        penalized(&self.exclusions, ln.ln, z, g)
     }
 
     /// The policy maximizing the risk EI over `problem` (model space), from
@@ -180,19 +191,28 @@ impl<'m> MixtureRiskImprovement<'m> {
         restarts: usize,
         rng: &mut R,
     ) -> Result<(Vec<f64>, f64), AcquisitionError> {
-        maximize_ln(self.model, self.failures, problem, restarts, rng, |z, g| {
+        maximize_ln(&self.mixture, problem, restarts, rng, |z, g| {
             self.ln_ei(z, g)
         })
     }
 }
 
+/// `ln EI` plus `exclusions`' log penalties at `z` (their gradient added to
+/// `g`); `ln EI` itself outside a batch.
+fn penalized(exclusions: &[Exclusion], ln_ei: f64, z: &[f64], g: &mut [f64]) -> f64 {
+    if exclusions.is_empty() {
+        ln_ei
+    } else {
+        ln_ei + log_penalty(exclusions, z, g)
+    }
+}
+
 /// The bar of an improvement: the least finite `score` over the evaluated
-/// policies (original units, failed ones included) plus `ξ σ_f s_y`, with `σ_f`
+/// policies (original units, failed ones included) and the pending ones, plus `ξ σ_f s_y`, with `σ_f`
 /// the cost kernel's signal std and `s_y` the output transform's std (so ξ
 /// means what it means for eq. 12).
 fn bar(
-    model: &Model,
-    failures: &Failures,
+    mixture: &Mixture,
     xi: f64,
     criterion: &'static str,
     score: impl Fn(&[f64]) -> Option<f64>,
@@ -204,14 +224,13 @@ fn bar(
             value: xi,
         });
     }
+    let model = mixture.model;
     let sigma_f = model.surrogate().cost_signal_std();
     if !(sigma_f.is_finite() && sigma_f > 0.0) {
         return Err(AcquisitionError::SignalStd(sigma_f));
     }
-    let best = model
-        .x()
-        .iter()
-        .chain(failures.x())
+    let best = mixture
+        .policies()
         .filter_map(|t| score(t))
         .filter(|v| v.is_finite())
         .reduce(f64::min)
@@ -223,15 +242,14 @@ fn bar(
 /// best-scoring trials and `restarts` random starts; the maximizer, moved
 /// inside the constraints, and `e^ln` there.
 fn maximize_ln<R: Rng + ?Sized>(
-    model: &Model,
-    failures: &Failures,
+    mixture: &Mixture,
     problem: &Slsqp,
     restarts: usize,
     rng: &mut R,
     ln: impl Fn(&[f64], &mut [f64]) -> f64,
 ) -> Result<(Vec<f64>, f64), AcquisitionError> {
     let mut scratch = vec![0.0; problem.dim()];
-    let trials = feasible_trials(model, failures, problem);
+    let trials = mixture.feasible_trials(problem);
     let mut starts = best_starts(&trials, |z| ln(z, &mut scratch));
     starts.extend(random_starts(problem, restarts, rng)?);
     let negated = |z: &[f64], g: &mut [f64]| {

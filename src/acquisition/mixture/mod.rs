@@ -44,17 +44,80 @@ use super::{check_ignorance, AcquisitionError, SelectionRule, MAX_KAPPA};
 use crate::optim::{self, Slsqp};
 use crate::surrogate::mixture::MixturePrediction;
 use crate::surrogate::model::{Failures, Model};
+use crate::surrogate::Surrogate;
 
-/// Every trial of the model, failed ones included, in model space, that
-/// `problem`'s constraints admit.
-fn feasible_trials(model: &Model, failures: &Failures, problem: &Slsqp) -> Vec<Vec<f64>> {
-    model
-        .x()
-        .iter()
-        .chain(failures.x())
-        .map(|t| model.to_model_space(t))
-        .filter(|z| problem.violation(z) <= 0.0)
-        .collect()
+/// The failure mixture as the acquisition reads it: the fitted model (its
+/// trials, output transform and failure part) and the cost model that the
+/// mixture's recovery part comes from.
+///
+/// That cost model is the model's own VHGP or, beside trials still
+/// pending (a batch, issue #19), its kriging believer
+/// ([`crate::surrogate::believer`]). A pending policy's recovery cost is
+/// believed at the cost model's mean, so the mixture's mean stays as it was
+/// and the cost model's latent variance shrinks near the policy as a trial
+/// there would shrink it. The classifier and the failure cost stay as
+/// fitted: whether a pending trial falls is what it has not told yet, and
+/// a believed fall probability is not a label a classifier can learn from.
+/// So the improvement criteria also take the pending policies' local
+/// penalties (`excluding`, [`crate::acquisition::penalty`]), which keep a
+/// batch's members apart where the fall probability alone would pile them
+/// up.
+#[derive(Clone, Copy)]
+pub struct Mixture<'m> {
+    model: &'m Model,
+    failures: &'m Failures,
+    cost: &'m dyn Surrogate,
+    /// The pending policies `cost` believes (original units).
+    pending: &'m [Vec<f64>],
+}
+
+impl<'m> Mixture<'m> {
+    /// The fitted model's mixture.
+    pub fn fitted(model: &'m Model, failures: &'m Failures) -> Self {
+        Self {
+            model,
+            failures,
+            cost: model.surrogate(),
+            pending: &[],
+        }
+    }
+
+    /// The mixture whose cost model is `believer`, the believer of
+    /// `model`'s cost model with the policies `pending` (original units,
+    /// [`Model::believer`]).
+    pub fn believing(
+        model: &'m Model,
+        failures: &'m Failures,
+        believer: &'m dyn Surrogate,
+        pending: &'m [Vec<f64>],
+    ) -> Self {
+        Self {
+            model,
+            failures,
+            cost: believer,
+            pending,
+        }
+    }
+
+    /// Every policy whose outcome the mixture knows or believes, in
+    /// original units: the trials, failed ones included, then the pending
+    /// ones.
+    fn policies(&self) -> impl Iterator<Item = &'m Vec<f64>> {
+        let (model, failures) = (self.model, self.failures);
+        model.x().iter().chain(failures.x()).chain(self.pending)
+    }
+
+    /// Every trial, failed ones included, in model space, that `problem`'s
+    /// constraints admit.
+    fn feasible_trials(&self, problem: &Slsqp) -> Vec<Vec<f64>> {
+        self.model
+            .x()
+            .iter()
+            .chain(self.failures.x())
+            .map(|t| self.model.to_model_space(t))
+            .filter(|z| problem.violation(z) <= 0.0)
+            .collect()
+    }
 }
 
 /// One selection of [`select_mixture`].
@@ -74,14 +137,11 @@ pub struct MixtureSelection {
 
 /// The mixture's mean and variance at `z` (model space) and their
 /// gradients, or `None` where a part is not finite.
-pub fn mixture_moments(
-    model: &Model,
-    failures: &Failures,
-    z: &[f64],
-) -> Option<(f64, f64, Vec<f64>, Vec<f64>)> {
+pub fn mixture_moments(mixture: &Mixture, z: &[f64]) -> Option<(f64, f64, Vec<f64>, Vec<f64>)> {
+    let failures = mixture.failures;
     let (p, dp) = failures.classifier().probability_with_gradient(z);
-    let (pred, grad) = model.surrogate().predict_with_gradient(z);
-    let out = model.output_transform();
+    let (pred, grad) = mixture.cost.predict_with_gradient(z);
+    let out = mixture.model.output_transform();
     let s2 = out.std * out.std;
     let e = pred.noise_variance();
     let mu_ok = out.mean + out.std * pred.latent_mean;
@@ -119,8 +179,8 @@ fn std_derivative(d_var: f64, std: f64) -> f64 {
 
 /// `−(E[J] + κ √V[J])` at `z` and its gradient in `z` (`NaN` where the
 /// mixture is not finite, which makes SLSQP drop the start).
-fn cb(model: &Model, failures: &Failures, kappa: f64, z: &[f64], g: &mut [f64]) -> f64 {
-    let Some((mean, var, d_mean, d_var)) = mixture_moments(model, failures, z) else {
+fn cb(mixture: &Mixture, kappa: f64, z: &[f64], g: &mut [f64]) -> f64 {
+    let Some((mean, var, d_mean, d_var)) = mixture_moments(mixture, z) else {
         return f64::NAN;
     };
     let std = var.max(0.0).sqrt();
@@ -146,10 +206,11 @@ pub struct MixtureSpread {
 
 /// [`MixtureSpread`] at `z` (model space), or `None` where a part is not
 /// finite.
-pub fn mixture_spread(model: &Model, failures: &Failures, z: &[f64]) -> Option<MixtureSpread> {
+pub fn mixture_spread(mixture: &Mixture, z: &[f64]) -> Option<MixtureSpread> {
+    let failures = mixture.failures;
     let ([p, q], [dp, dq]) = failures.classifier().probability_moments_with_gradient(z)?;
-    let (pred, grad) = model.surrogate().predict_with_gradient(z);
-    let out = model.output_transform();
+    let (pred, grad) = mixture.cost.predict_with_gradient(z);
+    let out = mixture.model.output_transform();
     let s2y = out.std * out.std;
     let e = pred.noise_variance();
     let mu_ok = out.mean + out.std * pred.latent_mean;
@@ -196,15 +257,8 @@ pub fn mixture_spread(model: &Model, failures: &Failures, z: &[f64]) -> Option<M
 
 /// `−(E[J] + κ √V_risk) − λ √V_ign` at `z` and its gradient in `z` (`NaN`
 /// where the mixture is not finite).
-fn risk_bound(
-    model: &Model,
-    failures: &Failures,
-    kappa: f64,
-    ignorance: f64,
-    z: &[f64],
-    g: &mut [f64],
-) -> f64 {
-    let Some(s) = mixture_spread(model, failures, z) else {
+fn risk_bound(mixture: &Mixture, kappa: f64, ignorance: f64, z: &[f64], g: &mut [f64]) -> f64 {
+    let Some(s) = mixture_spread(mixture, z) else {
         return f64::NAN;
     };
     let risk = s.risk_var.max(0.0).sqrt();
@@ -218,17 +272,10 @@ fn risk_bound(
 }
 
 /// What `rule` scores at `z` on the mixture, with its gradient.
-fn score(
-    model: &Model,
-    failures: &Failures,
-    rule: SelectionRule,
-    kappa: f64,
-    z: &[f64],
-    g: &mut [f64],
-) -> f64 {
+fn score(mixture: &Mixture, rule: SelectionRule, kappa: f64, z: &[f64], g: &mut [f64]) -> f64 {
     match rule {
-        SelectionRule::Cb => cb(model, failures, kappa, z, g),
-        SelectionRule::Risk { ignorance } => risk_bound(model, failures, kappa, ignorance, z, g),
+        SelectionRule::Cb => cb(mixture, kappa, z, g),
+        SelectionRule::Risk { ignorance } => risk_bound(mixture, kappa, ignorance, z, g),
     }
 }
 
@@ -238,14 +285,14 @@ fn score(
 /// [`BEST_STARTS`](super::BEST_STARTS) trials, failed ones included, that
 /// score best.
 pub fn select_mixture<R: Rng + ?Sized>(
-    model: &Model,
-    failures: &Failures,
+    mixture: &Mixture,
     problem: &Slsqp,
     rule: SelectionRule,
     kappas: &[f64],
     restarts: usize,
     rng: &mut R,
 ) -> Result<Vec<MixtureSelection>, AcquisitionError> {
+    let model = mixture.model;
     if problem.dim() != model.parameters().len() {
         return Err(AcquisitionError::Dimension {
             what: "the optimization problem",
@@ -266,17 +313,15 @@ pub fn select_mixture<R: Rng + ?Sized>(
         check_ignorance(ignorance)?;
     }
     let random = random_starts(problem, restarts, rng)?;
-    let trials = feasible_trials(model, failures, problem);
+    let trials = mixture.feasible_trials(problem);
     let mut scratch = vec![0.0; problem.dim()];
     kappas
         .iter()
         .map(|&kappa| {
-            let mut starts = best_starts(&trials, |z| {
-                score(model, failures, rule, kappa, z, &mut scratch)
-            });
+            let mut starts = best_starts(&trials, |z| score(mixture, rule, kappa, z, &mut scratch));
             starts.extend_from_slice(&random);
             let negated = |z: &[f64], g: &mut [f64]| {
-                let value = score(model, failures, rule, kappa, z, g);
+                let value = score(mixture, rule, kappa, z, g);
                 g.iter_mut().for_each(|g| *g = -*g);
                 -value
             };
@@ -295,7 +340,7 @@ pub fn select_mixture<R: Rng + ?Sized>(
                 score: match rule {
                     SelectionRule::Cb => -(prediction.mean() + kappa * prediction.std()),
                     SelectionRule::Risk { .. } => {
-                        score(model, failures, rule, kappa, &z, &mut vec![0.0; z.len()])
+                        score(mixture, rule, kappa, &z, &mut vec![0.0; z.len()])
                     }
                 },
                 prediction,
@@ -361,7 +406,10 @@ mod tests {
         assert_eq!(prediction.variance(), f64::INFINITY, "{prediction:?}");
         let (_, dp) = failures.classifier().probability_with_gradient(&far);
         assert_eq!(dp, [0.0]);
-        assert_eq!(mixture_moments(&model, failures, &far), None);
+        assert_eq!(
+            mixture_moments(&Mixture::fitted(&model, failures), &far),
+            None
+        );
     }
 
     /// The CB's gradient, which SLSQP follows, against central differences
@@ -382,16 +430,16 @@ mod tests {
             failed.push(fell);
         }
         let model = fit_on_unit_interval(&x, &y, &failed, &mut rng);
-        let failures = model.failures().expect("a failure part");
+        let mixture = Mixture::fitted(&model, model.failures().expect("a failure part"));
         let mut g = [0.0];
         let mut scratch = [0.0];
         let h = 1e-6;
         for kappa in [2.0, 0.5, -1.5] {
             for z in [0.1, 0.4, 0.55, 0.7, 0.9] {
-                let value = cb(&model, failures, kappa, &[z], &mut g);
+                let value = cb(&mixture, kappa, &[z], &mut g);
                 assert!(value.is_finite());
-                let fd = (cb(&model, failures, kappa, &[z + h], &mut scratch)
-                    - cb(&model, failures, kappa, &[z - h], &mut scratch))
+                let fd = (cb(&mixture, kappa, &[z + h], &mut scratch)
+                    - cb(&mixture, kappa, &[z - h], &mut scratch))
                     / (2.0 * h);
                 assert!(
                     (g[0] - fd).abs() <= 1e-5 * fd.abs().max(1.0),

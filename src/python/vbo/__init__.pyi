@@ -142,8 +142,8 @@ class Optimizer:
         are pending, the next `ask` believes them (each counts as a trial
         that returned the model's predicted mean, and EI avoids it), so the
         policies spread instead of piling up. On a scenario with
-        `failures = "mixture"` it warns (`UserWarning`) that the members
-        are scored on the cost model of the trials that did not fail."""
+        `failures = "mixture"` the members search the failure mixture, its
+        cost model believing the pending trials."""
     def tell(self, params: Mapping[str, float], cost: float) -> None:
         """Records the cost of a trial of `params`.
 
