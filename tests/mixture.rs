@@ -943,6 +943,100 @@ fn the_mixture_ei_is_the_predictives_its_gradient_checks_and_its_maximizer_beats
     ));
 }
 
+/// The paper's ERI on the mixture is its EI over a bar that moves with the
+/// std: at κ = 0 it is the mixture's EI, value and gradient, bit for bit;
+/// at κ ≠ 0 it is the mixture predictive's EI over `t_best + ξ₀ σ_f s_y −
+/// κ s(z)` (`t_best` the least `E[J] + κ s` among the trials, by a loop),
+/// its gradient checks against central differences, its maximizer beats a
+/// grid, and a bad κ or ξ₀ is refused.
+#[test]
+fn the_mixture_eri_is_the_ei_over_a_bar_that_moves_with_the_std() {
+    use vbo::acquisition::mixture::MixtureImprovement;
+    let rule = HermiteRule::new(80).expect("a rule");
+    let problem = Slsqp::new(vec![0.0], vec![1.0]).expect("a box");
+    let mut g = [0.0];
+    let mut worst = 0.0_f64;
+    for (seed, fall_cost, slope, kappa) in [
+        (1, 3.0, 0.0, 1.5),
+        (1, 0.8, 0.0, -1.0),
+        (4, 3.0, 0.0, 2.0),
+        (1, 0.2, 1.0, -2.0),
+    ] {
+        let model = fitted_falling_with(seed, fall_cost, slope);
+        let failures = model.failures().expect("a failure part");
+        let mixture = Mixture::fitted(&model, failures);
+        let xi0 = 0.1;
+        let eri = MixtureImprovement::eri(&mixture, kappa, xi0, 80).expect("prepares");
+        let predict = |z: f64| {
+            model
+                .predict_mixture(&model.from_model_space(&[z]))
+                .expect("a mixture")
+        };
+        let least = model
+            .x()
+            .iter()
+            .chain(failures.x())
+            .map(|t| {
+                let m = predict(model.to_model_space(t)[0]);
+                m.mean() + kappa * m.std()
+            })
+            .fold(f64::INFINITY, f64::min);
+        let bar = least + xi0 * model.surrogate().cost_signal_std() * model.output_transform().std;
+        assert!(
+            (eri.bar() - bar).abs() <= 1e-12 * bar.abs(),
+            "{} vs {bar}",
+            eri.bar()
+        );
+        for z in [0.02, 0.25, 0.5, 0.58, 0.8, 0.97] {
+            let ln = eri.ln_ei(&[z], &mut g);
+            let m = predict(z);
+            let direct = m.expected_improvement(bar - kappa * m.std(), &rule);
+            assert!(
+                (ln.exp() - direct).abs() <= 1e-10 * direct + 1e-300,
+                "seed {seed}, κ {kappa}, z {z}: {} vs {direct}",
+                ln.exp()
+            );
+            let fd = central_difference(|z| eri.ln_ei(&[z], &mut [0.0]), z);
+            let error = (g[0] - fd).abs() / fd.abs().max(1e-2);
+            worst = worst.max(error);
+            assert!(
+                error <= 1e-5,
+                "seed {seed}, κ {kappa}, z {z}: {} vs {fd}",
+                g[0]
+            );
+        }
+        let (z, value) = eri
+            .maximize(&problem, 25, &mut ChaCha8Rng::seed_from_u64(9))
+            .expect("maximizes");
+        let grid_best = (0..=2000)
+            .map(|i| eri.ln_ei(&[f64::from(i) / 2000.0], &mut g).exp())
+            .fold(f64::NEG_INFINITY, f64::max);
+        println!(
+            "seed {seed}, falls at {fall_cost} + {slope}θ, κ {kappa}: maximizer {:.4}, ERI {value:.3e} (grid {grid_best:.3e})",
+            z[0]
+        );
+        assert!(value >= grid_best * (1.0 - 1e-9));
+    }
+    println!("worst relative gradient error {worst:.2e}");
+    let model = fitted(1);
+    let mixture = Mixture::fitted(&model, model.failures().expect("a failure part"));
+    let ei = MixtureImprovement::new(&mixture, 0.1, 80).expect("prepares");
+    let eri = MixtureImprovement::eri(&mixture, 0.0, 0.1, 80).expect("prepares");
+    assert_eq!(eri.bar(), ei.bar());
+    for i in 0..=20 {
+        let z = [f64::from(i) / 20.0];
+        let (mut ge, mut gr) = ([0.0], [0.0]);
+        assert_eq!(eri.ln_ei(&z, &mut gr), ei.ln_ei(&z, &mut ge), "z {z:?}");
+        assert_eq!(gr, ge, "z {z:?}");
+    }
+    for (kappa, xi0) in [(f64::NAN, 0.1), (1e9, 0.1), (1.5, f64::INFINITY)] {
+        assert!(
+            MixtureImprovement::eri(&mixture, kappa, xi0, 80).is_err(),
+            "κ {kappa}, ξ₀ {xi0}"
+        );
+    }
+}
+
 /// The risk EI on the mixture is the Gaussian improvement of the target
 /// `t = E[J] + κ √V_risk` over the least target among the trials (plus
 /// `ξ σ_f s_y`), with `√V_ign` as its std: against that bar found by a
@@ -1334,6 +1428,51 @@ fn a_run_with_failures_mixture_searches_and_selects_on_the_mixture() {
             .next()
             .is_some_and(|h| h.ends_with("fail_probability")),
         "{picks}"
+    );
+}
+
+/// An `eri` phase on a mixture scenario searches the mixture: trial 11 is
+/// the maximizer of the mixture's ERI on the mixture fitted to the 10
+/// random trials, on trial 11's stream, not the ERI of the cost model of
+/// the trials that did not fail.
+#[test]
+fn an_eri_phase_on_a_mixture_scenario_searches_the_mixtures_eri() {
+    use vbo::acquisition::mixture::MixtureImprovement;
+    use vbo::acquisition::Criterion;
+    let text = MIXTURE_RUN.replace(
+        "kind = \"ei\"\ncount = 6\nxi = 0.1\n",
+        "kind = \"eri\"\ncount = 6\nkappa = 1.0\nxi0 = 0.1\n",
+    );
+    assert_ne!(text, MIXTURE_RUN);
+    let scenario = vbo::Scenario::parse(&text, "eri.toml").expect("scenario");
+    let dir = tempfile::tempdir().expect("temp dir");
+    run(&scenario, dir.path(), false);
+    let journal = std::fs::read_to_string(dir.path().join("evaluations.csv")).expect("journal");
+    let rows = rows(&journal);
+    let problem = Slsqp::new(vec![0.0], vec![1.0]).expect("a box");
+    let (fitted, rng) = refit(&rows, 10, false);
+    let failures = fitted.failures().expect("a failure part");
+    let nodes = vbo::acquisition::DEFAULT_NODES;
+    let eri = MixtureImprovement::eri(&Mixture::fitted(&fitted, failures), 1.0, 0.1, nodes)
+        .expect("prepares");
+    let (z, _) = eri
+        .maximize(&problem, 5, &mut rng.clone())
+        .expect("maximizes");
+    let trial_11: f64 = rows[11][2].parse().expect("x");
+    assert_eq!(fitted.from_model_space(&z)[0], trial_11);
+    let cost_model_only = vbo::acquisition::maximize(
+        fitted.surrogate(),
+        &Criterion::eri(1.0, 0.1),
+        &problem,
+        5,
+        &mut rng.clone(),
+    )
+    .expect("maximizes");
+    let elsewhere = fitted.from_model_space(&cost_model_only.z)[0];
+    println!("trial 11 at {trial_11:.4}; the cost model's own ERI at {elsewhere:.4}");
+    assert!(
+        (elsewhere - trial_11).abs() > 1e-3,
+        "{elsewhere} vs {trial_11}"
     );
 }
 

@@ -13,9 +13,8 @@ use crate::surrogate::model::Model;
 
 /// The model-space policy maximizing `criterion` on `model`, with the
 /// policies of `believed` (original units) pending. On a failure mixture
-/// the EI, the risk EI and CB search the mixture, built on the believer
-/// beside pending trials ([`Mixture`]'s doc); ERI scores the cost model of
-/// the trials that did not fail.
+/// every criterion searches the mixture, built on the believer beside
+/// pending trials ([`Mixture`]'s doc).
 pub(super) fn maximize<R: Rng + ?Sized>(
     model: &Model,
     criterion: &Criterion,
@@ -50,6 +49,12 @@ pub(super) fn maximize<R: Rng + ?Sized>(
     let z = match (on_mixture, *criterion) {
         (Some(m), Criterion::VhgpEi { xi, .. } | Criterion::GpEi { xi }) => {
             MixtureImprovement::new(&m, xi, nodes)?
+                .excluding(exclusions)
+                .maximize(&problem, restarts, rng)?
+                .0
+        }
+        (Some(m), Criterion::Eri { kappa, xi0, nodes }) => {
+            MixtureImprovement::eri(&m, kappa, xi0, nodes)?
                 .excluding(exclusions)
                 .maximize(&problem, restarts, rng)?
                 .0

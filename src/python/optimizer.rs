@@ -190,7 +190,8 @@ impl PyOptimizer {
         Ok(PyModel { model })
     }
 
-    /// The phase of the latest ``ask()`` (``random``, ``ei``, ``retry``, …).
+    /// The phase of the latest ``ask()`` (``random``, ``ei``, ``retry``, …);
+    /// after ``ask(n)``, its last policy's.
     #[getter]
     fn last_phase(&self) -> Option<&'static str> {
         self.session.last_suggestion().map(|s| s.phase)

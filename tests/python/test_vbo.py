@@ -353,6 +353,7 @@ def test_a_batch_on_a_mixture_scenario_spreads_its_members_without_a_warning(tmp
         batch = opt.ask(3)
     # Trials 11-13: the EI phase (no ε coin), on the mixture.
     assert opt.trials == 10
+    assert opt.last_phase == "ei"
     xs = [p["x"] for p in batch]
     assert len(set(xs)) == 3, xs
     assert all(0.0 <= x <= 1.0 for x in xs), xs

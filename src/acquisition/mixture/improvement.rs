@@ -1,13 +1,14 @@
 //! Expected improvement on the failure mixture: eq. 12's EI of the
-//! mixture's predictive ([`MixtureImprovement`], the search of a
-//! `failures = "mixture"` scenario's `ei` phases), and the risk EI of
+//! mixture's predictive and the paper's ERI on it ([`MixtureImprovement`],
+//! the search of a `failures = "mixture"` scenario's `ei` and `eri`
+//! phases), and the risk EI of
 //! [`crate::acquisition::Criterion::RiskEi`] on the mixture
 //! ([`MixtureRiskImprovement`], its `risk_ei` phases, so `vbo-plus` on an
 //! objective that falls searches the same model it selects on).
 
 use rand::Rng;
 
-use super::{mixture_spread, std_derivative, Mixture};
+use super::{mixture_moments, mixture_spread, std_derivative, Mixture};
 use crate::acquisition::maximize::{best_starts, into_feasible, random_starts};
 use crate::acquisition::penalty::{log_penalty, Exclusion};
 use crate::acquisition::{log_expected_improvement, log_gaussian_improvement, HermiteRule};
@@ -23,11 +24,22 @@ use crate::optim::{self, Slsqp};
 /// Maximized through `ln EI`, whose gradient in `z` is
 /// `(w_f − w_ok) ∂p + p w_f ∂L_f + (1 − p) w_ok ∂L_ok`, with `L = ln EI`
 /// of each part and `w = e^{L − ln EI}`.
+///
+/// The paper's ERI (section III.B) on the mixture ([`Self::eri`]) is the
+/// same EI over a bar that moves with the policy's std, as ERI is EI with
+/// `ξ = κ (s_best − s*) + ξ₀`: `bar(z) = J_best + κ s_best + ξ₀ σ_f s_y −
+/// κ s(z)`, with `s = √V[J]` the mixture's std and `(J_best, s_best)` the
+/// mean and std of the evaluated (or pending) policy that minimizes
+/// `E[J] + κ s`; its gradient adds `∂ ln EI/∂bar · (−κ ∂s)`, with
+/// `∂ ln EI/∂bar = p w_f ∂L_f/∂m + (1 − p) w_ok ∂L_ok/∂m`. At κ = 0 it is
+/// the EI.
 pub struct MixtureImprovement<'m> {
     mixture: Mixture<'m>,
     rule: HermiteRule,
-    /// `J_best + ξ σ_f s_y`.
+    /// `J_best + ξ σ_f s_y`, or ERI's `J_best + κ s_best + ξ₀ σ_f s_y`.
     bar: f64,
+    /// ERI's κ (0 for the EI).
+    kappa: f64,
     exclusions: Vec<Exclusion>,
 }
 
@@ -44,6 +56,35 @@ impl<'m> MixtureImprovement<'m> {
             mixture: *mixture,
             rule: HermiteRule::new(nodes)?,
             bar,
+            kappa: 0.0,
+            exclusions: Vec::new(),
+        })
+    }
+
+    /// The ERI at `kappa` with exploration `xi0`: checks both, finds the
+    /// incumbent and builds an `nodes`-point rule.
+    pub fn eri(
+        mixture: &Mixture<'m>,
+        kappa: f64,
+        xi0: f64,
+        nodes: usize,
+    ) -> Result<Self, AcquisitionError> {
+        const CRITERION: &str = "the failure mixture's ERI";
+        if !(kappa.is_finite() && kappa.abs() <= MAX_KAPPA) {
+            return Err(AcquisitionError::KappaRange {
+                criterion: CRITERION,
+                kappa,
+            });
+        }
+        let bar = bar(mixture, xi0, CRITERION, |theta| {
+            mixture_moments(mixture, &mixture.model.to_model_space(theta))
+                .map(|(mean, var, _, _)| mean + kappa * var.max(0.0).sqrt())
+        })?;
+        Ok(Self {
+            mixture: *mixture,
+            rule: HermiteRule::new(nodes)?,
+            bar,
+            kappa,
             exclusions: Vec::new(),
         })
     }
@@ -55,7 +96,8 @@ impl<'m> MixtureImprovement<'m> {
         self
     }
 
-    /// `J_best + ξ σ_f s_y`, the bar a trial improves on.
+    /// `J_best + ξ σ_f s_y`, the bar a trial improves on (for ERI the
+    /// bar at a policy whose std is 0).
     pub fn bar(&self) -> f64 {
         self.bar
     }
@@ -69,8 +111,22 @@ impl<'m> MixtureImprovement<'m> {
         let (pred, grad) = self.mixture.cost.predict_with_gradient(z);
         let out = self.mixture.model.output_transform();
         let s2 = out.std * out.std;
+        // ERI's bar moves with the mixture's std: `bar − κ s(z)`.
+        let (bar, d_bar) = if self.kappa == 0.0 {
+            (self.bar, Vec::new())
+        } else {
+            let Some((_, var, _, d_var)) = mixture_moments(&self.mixture, z) else {
+                return f64::NAN;
+            };
+            let std = var.max(0.0).sqrt();
+            let d_bar = d_var
+                .iter()
+                .map(|dv| -self.kappa * std_derivative(*dv, std))
+                .collect();
+            (self.bar - self.kappa * std, d_bar)
+        };
         let ok = log_expected_improvement(
-            self.bar - (out.mean + out.std * pred.latent_mean),
+            bar - (out.mean + out.std * pred.latent_mean),
             s2 * pred.latent_var,
             pred.noise_log_mean + 2.0 * out.std.ln(),
             pred.noise_log_var,
@@ -78,7 +134,7 @@ impl<'m> MixtureImprovement<'m> {
         );
         let (fail, d_mean_fail, d_var_fail) = failures.cost().at_with_gradient(z);
         let std_fail = fail.var.max(0.0).sqrt();
-        let lf = log_gaussian_improvement(self.bar - fail.mean, std_fail);
+        let lf = log_gaussian_improvement(bar - fail.mean, std_fail);
         let (a, b) = (p.ln() + lf.ln, (1.0 - p).ln() + ok.ln);
         let top = a.max(b);
         if !top.is_finite() {
@@ -94,6 +150,12 @@ impl<'m> MixtureImprovement<'m> {
             let d_std_fail = std_derivative(d_var_fail[d], std_fail);
             let d_fail = -lf.d_margin * d_mean_fail[d] + lf.d_std * d_std_fail;
             g[d] = (wf - wok) * dp[d] + p * wf * d_fail + (1.0 - p) * wok * d_ok;
+        }
+        if !d_bar.is_empty() {
+            let per_bar = p * wf * lf.d_margin + (1.0 - p) * wok * ok.d_margin;
+            for (g, db) in g.iter_mut().zip(&d_bar) {
+                *g += per_bar * db;
+            }
         }
         penalized(&self.exclusions, ln, z, g)
     }

@@ -1,5 +1,6 @@
 //! Acquisition on a model with a failure part (issue #17): the failure
-//! mixture's expected improvement ([`MixtureImprovement`]) and risk EI
+//! mixture's expected improvement and ERI ([`MixtureImprovement`]), its
+//! risk EI
 //! ([`MixtureRiskImprovement`]), and the
 //! runtime risk adjustment, for each κ the policy maximizing eq. 19's CB of
 //! the mixture, `−(E[J] + κ √V[J])` with its moments

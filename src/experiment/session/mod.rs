@@ -176,7 +176,8 @@ impl Session {
     /// The policies for the next `count` trials, to run at once (Python's
     /// `ask(n)`): believing the trials already pending, and pending
     /// themselves until [`Session::observe`] records each, in any order,
-    /// with the phase it was handed out with.
+    /// with the phase it was handed out with. The batch's last member is
+    /// then the latest suggestion.
     pub fn suggest_batch(&mut self, count: usize) -> Result<Vec<Suggestion>, ExperimentError> {
         if count == 0 {
             return Err(ExperimentError::Count(count));
@@ -187,6 +188,10 @@ impl Session {
             .suggest_batch(&self.pending_policies(), count)?;
         self.keep_fit(&batch)?;
         self.pending.extend(batch.suggestions.iter().cloned());
+        self.last = batch
+            .suggestions
+            .last()
+            .map(|s| (self.optimizer.trials() + self.pending.len() - 1, s.clone()));
         Ok(batch.suggestions)
     }
 

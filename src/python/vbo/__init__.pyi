@@ -169,8 +169,9 @@ class Optimizer:
         """The surrogate fitted to every trial so far."""
     @property
     def last_phase(self) -> str | None:
-        """The phase of the latest `ask()`: `random`, `ei`, `cb`,
-        `randomized_cb`, `eri`, `risk_ei` or `retry`; None before the first."""
+        """The phase of the latest `ask()` (of its last policy, for
+        `ask(n)`): `random`, `ei`, `cb`, `randomized_cb`, `eri`, `risk_ei`
+        or `retry`; None before the first."""
     @property
     def trials(self) -> int:
         """The trials recorded so far, failed ones included."""
