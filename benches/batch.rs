@@ -2,6 +2,9 @@
 //! suggestion on Fig. 1 at N = 30 trials. The batch fits once and believes
 //! its earlier members for the later ones, so it costs one fit and four
 //! acquisition maximizations (target: at most 4× a single suggestion).
+//! The same on the failure mixture (`failures = "mixture"`, trials above
+//! x = 0.8 falling at cost 3), whose later members search the mixture
+//! built on the cost model's believer.
 
 use std::path::Path;
 
@@ -12,10 +15,18 @@ use vbo::optimizer::Optimizer;
 use vbo::scenario::Scenario;
 
 /// Fig. 1's optimizer holding 30 random trials, with a seed whose next
-/// suggestion is a model-based one (not the ε coin).
-fn fig1_with_30() -> Optimizer {
+/// suggestion is a model-based one (not the ε coin); with `falls`, the
+/// trials above x = 0.8 fall and the failure mixture models them.
+fn fig1_with_30(falls: bool) -> Optimizer {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/fig1-synthetic-vbo.toml");
-    let scenario = Scenario::load(&path).expect("scenario loads");
+    let mut text = std::fs::read_to_string(&path).expect("scenario reads");
+    if falls {
+        text = text.replace(
+            "priors = \"default\"\n",
+            "priors = \"default\"\nfailures = \"mixture\"\n",
+        ) + "\n[failures]\npolicy = \"penalty\"\npenalty = 3.0\n";
+    }
+    let scenario = Scenario::parse(&text, "fig1.toml").expect("scenario parses");
     let objective = scenario.objective();
     (1..)
         .map(|seed| {
@@ -24,7 +35,11 @@ fn fig1_with_30() -> Optimizer {
             for _ in 0..30 {
                 let theta = vec![rng.gen::<f64>()];
                 let cost = objective.evaluate(&theta, &mut rng).expect("trial").cost;
-                optimizer.observe(&theta, cost).expect("valid trial");
+                if falls && theta[0] > 0.8 {
+                    optimizer.fail(&theta).expect("valid trial");
+                } else {
+                    optimizer.observe(&theta, cost).expect("valid trial");
+                }
             }
             optimizer
         })
@@ -33,13 +48,17 @@ fn fig1_with_30() -> Optimizer {
 }
 
 fn benches(c: &mut Criterion) {
-    let optimizer = fig1_with_30();
     let mut group = c.benchmark_group("suggest_batch");
     group.sample_size(10);
-    for count in [1, 4] {
-        group.bench_function(format!("fig1_n30_count{count}"), |b| {
-            b.iter(|| optimizer.suggest_batch(&[], count).expect("suggests"))
-        });
+    for (falls, name) in [(false, "fig1_n30"), (true, "fig1_mixture_n30")] {
+        let optimizer = fig1_with_30(falls);
+        let fitted = optimizer.fit().expect("fits");
+        assert_eq!(fitted.failures().is_some(), falls);
+        for count in [1, 4] {
+            group.bench_function(format!("{name}_count{count}"), |b| {
+                b.iter(|| optimizer.suggest_batch(&[], count).expect("suggests"))
+            });
+        }
     }
     group.finish();
 }
