@@ -241,6 +241,23 @@ $(R)/study-plus-pendulum-heldout/summary.md: scenarios/fig3-pendulum-vbo.toml $(
 	rm -rf $(@D)
 	$(VBO) study $< --methods vbo,vbo-plus,bo,random --seeds 101..120 --out $(@D)
 
+# Issue #19: the fast fit (warm starts and each restart's screening capped
+# at 30 evaluations, the cap chosen by Hartmann-3 seed 1's CPU time before
+# any regret was seen) on copies of the three scenarios, paired by seed
+# with the shipped fit's vbo runs of study-plus and study-plus-heldout.
+FAST_KINDS := fig1-synthetic-vbo branin-vbo hartmann3-vbo
+FAST_FIT = sed 's/^kind = "vhgp"$$/kind = "vhgp"\nwarm_start = true\nscreening_evals = 30/'
+define fast_fit_study
+	rm -rf $(@D) && mkdir -p $(@D)/scenarios
+	for s in $(PLUS_SCENARIOS); do $(FAST_FIT) $$s > $(@D)/$$s; done
+	$(VBO) study $(addprefix $(@D)/,$(PLUS_SCENARIOS)) --methods vbo --seeds $(1) --out $(@D)
+endef
+$(R)/study-fast/summary.md: $(PLUS_SCENARIOS) $(VBO)
+	$(call fast_fit_study,1..20)
+
+$(R)/study-fast-heldout/summary.md: $(PLUS_SCENARIOS) $(VBO)
+	$(call fast_fit_study,101..120)
+
 # Issue #17: the uBot in the study, with the failure mixture as a method of
 # its own, alone and under the preset. The truth of a selection is 10 fresh
 # episodes (the scenario's confirmation trials), the best per kappa the best
@@ -281,7 +298,7 @@ STUDIES := $(R)/study-main/summary.md $(R)/study-synthetic/summary.md $(R)/study
     $(R)/study-hartmann-w4/summary.md $(R)/study-plus/summary.md $(R)/study-plus-heldout/summary.md \
     $(R)/study-plus-pendulum/summary.md $(R)/study-plus-pendulum-heldout/summary.md \
     $(R)/study-ubot/summary.md $(R)/study-ubot-heldout/summary.md $(R)/study-ubot-risk/summary.md \
-    $(R)/study-ubot-risk-heldout/summary.md
+    $(R)/study-ubot-risk-heldout/summary.md $(R)/study-fast/summary.md $(R)/study-fast-heldout/summary.md
 DOCS_INPUTS := $(R)/study-risk-tune/summary.md $(R)/study-risk-heldout/summary.md $(R)/fig3-risk/done \
     $(STUDIES) $(R)/fig2/grid.csv $(R)/fig4/fig4.png $(R)/fig6/grid.csv $(R)/fig6-seeds/done
 
@@ -297,6 +314,8 @@ define docs_tables
 	$(DOCS) $(1) STUDY.md study-branin study $(R)/study-synthetic/summary.md branin-vbo
 	$(DOCS) $(1) STUDY.md study-hartmann3 study $(R)/study-synthetic/summary.md hartmann3-vbo
 	$(DOCS) $(1) STUDY.md workers workers $(R)/study-synthetic $(R)/study-hartmann-w4 hartmann3-vbo
+	$(DOCS) $(1) STUDY.md fast-fit pairs $(R)/study-plus $(R)/study-fast "shipped fit" "fast fit" $(FAST_KINDS)
+	$(DOCS) $(1) STUDY.md fast-fit-heldout pairs $(R)/study-plus-heldout $(R)/study-fast-heldout "shipped fit" "fast fit" $(FAST_KINDS)
 	$(DOCS) $(1) STUDY.md plus-tune plus $(R)/study-plus/summary.md
 	$(DOCS) $(1) STUDY.md plus-heldout plus $(R)/study-plus-heldout/summary.md
 	$(DOCS) $(1) STUDY.md plus-pendulum plus $(R)/study-plus-pendulum/summary.md

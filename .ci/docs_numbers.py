@@ -426,6 +426,17 @@ def workers(one, many, scenario):
     """Per κ: the mean regret of VBO's eq.-19 selection at W = 1 (study ONE)
     and at W (study MANY), and their per-seed difference W − 1, each with a
     95% bootstrap interval, and the seeds W was worse / better on."""
+    return paired_table(one, many, scenario, "W = 1", "batched", "")
+
+
+def pairs(one, many, first, second, *scenarios):
+    """`workers`' table for each of SCENARIOS, headed by its name: VBO's
+    runs of study ONE (labelled FIRST) against those of study MANY (SECOND),
+    paired by seed."""
+    return "\n".join(paired_table(one, many, s, first, second, f"**{s}**. ") for s in scenarios)
+
+
+def paired_table(one, many, scenario, first, second, heading):
     def regrets(study_dir):
         with open(f"{study_dir}/metrics.csv", encoding="utf-8") as f:
             rows = [
@@ -439,9 +450,9 @@ def workers(one, many, scenario):
         raise SystemExit(f"{one} and {many} do not hold the same seeds and κ of {scenario}")
     seeds = sorted({s for s, _ in a})
     out = [
-        f"{len(seeds)} seeds; regret of the κ selection (eq. 19) against the true best, mean [95% bootstrap].",
+        f"{heading}{len(seeds)} seeds; regret of the κ selection (eq. 19) against the true best, mean [95% bootstrap].",
         "",
-        "| κ | W = 1 | batched | batched − W = 1, paired | seeds worse / better |",
+        f"| κ | {first} | {second} | {second} − {first}, paired | seeds worse / better |",
         "|---|---|---|---|---|",
     ]
     fmt = lambda m: f"{m[0]:.4f} [{m[1]:.4f}, {m[2]:.4f}]"
@@ -558,7 +569,7 @@ def block(text, name):
 
 def main(argv):
     mode, doc, name, command, *args = argv
-    commands = {"rules": rules, "study": study, "verdict": verdict, "fig1": fig1, "grid": grid, "fig4": fig4, "pendulum": pendulum, "workers": workers, "landscape": landscape, "plus": plus, "mixture": mixture}
+    commands = {"rules": rules, "study": study, "verdict": verdict, "fig1": fig1, "grid": grid, "fig4": fig4, "pendulum": pendulum, "workers": workers, "pairs": pairs, "landscape": landscape, "plus": plus, "mixture": mixture}
     table = commands[command](*args)
     text = open(doc, encoding="utf-8").read()
     start, end = block(text, name)

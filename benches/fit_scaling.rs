@@ -9,6 +9,10 @@
 //! `fit_warm_*`: one fit to the first N trials from the GP start (`cold`)
 //! and from the record of a fit to the first N − 1 (`warm`, `[surrogate]
 //! warm_start`, issue #19), through `Model::fit_from` as a run fits.
+//!
+//! `fit_screened_*`: the same fit with every restart's screening run in
+//! full and capped at 30 and 50 bound evaluations (`[surrogate]
+//! screening_evals`, STUDY.md, "The fast fit").
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use rand::SeedableRng;
@@ -92,5 +96,26 @@ fn warm_benches(c: &mut Criterion) {
     }
 }
 
-criterion_group!(fit_scaling, benches, warm_benches);
+fn screened_benches(c: &mut Criterion) {
+    for (d, n) in [(3, 45), (1, 133)] {
+        let (x, y) = data(n, d);
+        let mut group = c.benchmark_group(format!("fit_screened_d{d}_n{n}"));
+        group.sample_size(10);
+        for (name, cap) in [("full", None), ("cap30", Some(30)), ("cap50", Some(50))] {
+            let settings = FitSettings {
+                screening_max_evals: cap.unwrap_or(FitSettings::default().screening_max_evals),
+                ..FitSettings::default()
+            };
+            group.bench_function(name, |b| {
+                b.iter(|| {
+                    let mut rng = ChaCha8Rng::seed_from_u64(0);
+                    Vhgp::fit(&x, &y, &settings, &mut rng).expect("fits")
+                })
+            });
+        }
+        group.finish();
+    }
+}
+
+criterion_group!(fit_scaling, benches, warm_benches, screened_benches);
 criterion_main!(fit_scaling);

@@ -351,6 +351,47 @@ fn the_scenarios_priors_reach_the_fit() {
     }
 }
 
+/// `screening_evals` reaches the fit: the same trials and seed fitted with
+/// each restart's screening capped at 2 evaluations end at another
+/// optimum than the full screening does.
+#[test]
+fn the_scenarios_screening_cap_reaches_the_fit() {
+    let bound = |screening_evals| {
+        let settings = OptimizerSettings::builder()
+            .parameter("x", -1.0, 2.0)
+            .surrogate(SurrogateSettings {
+                kind: SurrogateKind::Vhgp,
+                restarts: 3,
+                screening_evals,
+                ..SurrogateSettings::default()
+            })
+            .phase(Selection::Random, 12)
+            .build()
+            .expect("valid settings");
+        let mut optimizer = Optimizer::new(settings, 5);
+        let mut noise = ChaCha8Rng::seed_from_u64(8);
+        for _ in 0..12 {
+            let s = optimizer.suggest().expect("suggests");
+            let y = cost(s.theta[0], noise.sample(StandardNormal));
+            optimizer.observe(&s.theta, y).expect("observes");
+        }
+        let model = optimizer.fit().expect("fits");
+        model.vhgp().expect("a vhgp").bound_with_priors()
+    };
+    let (full, capped) = (bound(None), bound(Some(2)));
+    println!("F̂ screened in full {full:.6}, capped at 2 evaluations {capped:.6}");
+    assert_ne!(full, capped);
+    assert!(OptimizerSettings::builder()
+        .parameter("x", 0.0, 1.0)
+        .surrogate(SurrogateSettings {
+            screening_evals: Some(0),
+            ..SurrogateSettings::default()
+        })
+        .phase(Selection::Random, 2)
+        .build()
+        .is_err());
+}
+
 #[test]
 fn the_random_baseline_runs_the_same_budget_at_random() {
     let phases = [

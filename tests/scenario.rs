@@ -298,6 +298,28 @@ fn max_points_needs_at_least_two() {
     assert_eq!(s.settings().surrogate().max_points, Some(40));
 }
 
+/// `screening_evals` caps each restart's screening run, from 1 to 1500
+/// evaluations; a scenario without it screens in full.
+#[test]
+fn screening_evals_is_a_count_from_1_to_1500() {
+    for v in ["0", "1501", "-3"] {
+        bad(
+            "kind = \"vhgp\"",
+            &format!("kind = \"vhgp\"\nscreening_evals = {v}"),
+            "surrogate.screening_evals",
+            Some(22),
+        );
+    }
+    let s = Scenario::parse(GOOD, "t").expect("valid");
+    assert_eq!(s.settings().surrogate().screening_evals, None);
+    let s = Scenario::parse(
+        &GOOD.replace("kind = \"vhgp\"", "kind = \"vhgp\"\nscreening_evals = 30"),
+        "t",
+    )
+    .expect("valid");
+    assert_eq!(s.settings().surrogate().screening_evals, Some(30));
+}
+
 #[test]
 fn flat_fit_is_keep_unless_a_scenario_says_prefer_structure() {
     let s = Scenario::parse(GOOD, "t").expect("valid");

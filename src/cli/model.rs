@@ -65,6 +65,13 @@ pub(crate) struct FitArgs {
     /// `select` use the mixture of the two.
     #[arg(long, value_name = "COLUMN")]
     failed_column: Option<String>,
+    /// Cap each restart's screening run at N bound evaluations (1 to 1500;
+    /// default: run each to its tolerance, as the shipped scenarios do). The
+    /// best screened start is then polished in full: faster, at the risk of
+    /// missing a basin that a restart needed longer to show (a scenario's
+    /// `[surrogate] screening_evals`).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=i64::from(vbo::surrogate::fit::MAX_EVALS)))]
+    screening_evals: Option<u32>,
 }
 
 /// `--flat-fit`'s values ([`FlatFit`]).
@@ -100,6 +107,9 @@ pub(crate) fn fit(args: FitArgs) -> anyhow::Result<()> {
             FlatFitArg::Keep => FlatFit::Keep,
             FlatFitArg::PreferStructure => FlatFit::PreferStructure,
         },
+        screening_max_evals: args
+            .screening_evals
+            .unwrap_or(vbo::surrogate::fit::MAX_EVALS),
         ..FitSettings::default()
     };
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);

@@ -18,23 +18,25 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
+mod preset;
 mod search;
 mod selection;
 mod settings;
 
 pub use selection::{select, select_by, RiskSelection};
 
+pub use preset::{Preset, PLUS_KAPPA};
 pub use settings::{
     AcquisitionSettings, FailureModel, FailurePolicy, OptimizerSettings, OptimizerSettingsBuilder,
-    Phase, Preset, PriorChoice, Selection, SettingsError, SurrogateKind, SurrogateSettings,
-    MAX_COST, MAX_NODES, PLUS_KAPPA,
+    Phase, PriorChoice, Selection, SettingsError, SurrogateKind, SurrogateSettings, MAX_COST,
+    MAX_NODES,
 };
 
 use crate::acquisition::{AcquisitionError, Criterion, SelectionRule};
 use crate::design::{self, Design};
 use crate::optim::{uniform_start, OptimError, Slsqp};
 use crate::space::{self, PolicyError};
-use crate::surrogate::fit::FitSettings;
+use crate::surrogate::fit::{self, FitSettings};
 use crate::surrogate::model::{Model, ModelError, WarmStart};
 use crate::surrogate::prior::Priors;
 
@@ -472,6 +474,7 @@ impl Optimizer {
                 PriorChoice::None => Priors::None,
             },
             flat_fit: surrogate.flat_fit,
+            screening_max_evals: surrogate.screening_evals.unwrap_or(fit::MAX_EVALS),
             ..FitSettings::default()
         };
         let space = self.settings.space();

@@ -11,7 +11,7 @@
 use crate::acquisition::MAX_KAPPA;
 use crate::design::Design;
 use crate::space::{Parameter, Space, SpaceError};
-use crate::surrogate::fit::FlatFit;
+use crate::surrogate::fit::{FlatFit, MAX_EVALS};
 pub use crate::surrogate::model::SurrogateKind;
 
 /// How a phase picks each of its trials (Algorithm 1's S and section III.C).
@@ -59,39 +59,6 @@ pub struct Phase {
     pub design: Design,
 }
 
-/// A named set of options applied over a scenario's own settings
-/// ([`OptimizerSettings::with_preset`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Preset {
-    /// The settings as written.
-    #[default]
-    None,
-    /// What the comparison study found to make VBO dependable beyond the
-    /// paper's method (STUDY.md, "vbo-plus"): the flat-fit guard
-    /// ([`FlatFit::PreferStructure`]) and every `ei` phase run as the risk
-    /// EI at [`PLUS_KAPPA`] with its ξ and ε ([`Selection::RiskEi`]).
-    /// Latin-hypercube random phases were tried and left out: on the
-    /// study's seeds 1-20 they raised the κ = 1.5 regret on Fig. 1 and
-    /// Hartmann-3.
-    VboPlus,
-}
-
-impl Preset {
-    /// The scenario's spelling.
-    pub fn name(self) -> &'static str {
-        match self {
-            Preset::None => "none",
-            Preset::VboPlus => "vbo-plus",
-        }
-    }
-}
-
-/// The κ that `vbo-plus`'s risk EI aims at: the risk-averse κ = 1.5 that
-/// the study's verdict reads, fixed before any `vbo-plus` run. The study
-/// reports the other κ too, so what aiming at one κ costs there shows.
-pub const PLUS_KAPPA: f64 = 1.5;
-
 /// Whether the model fit adds the log hyperpriors of eq. 18.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -125,6 +92,10 @@ pub struct SurrogateSettings {
     /// VHGP replaces the start from a homoscedastic GP fit; off by default
     /// (the paper's fit).
     pub warm_start: bool,
+    /// The cap on bound evaluations per restart while screening
+    /// ([`FitSettings::screening_max_evals`](crate::surrogate::fit::FitSettings::screening_max_evals));
+    /// `None`: a full run.
+    pub screening_evals: Option<u32>,
 }
 
 /// How the model treats failed trials that have a cost (a uBot fall, a
@@ -153,6 +124,7 @@ impl Default for SurrogateSettings {
             flat_fit: FlatFit::Keep,
             failures: FailureModel::Noise,
             warm_start: false,
+            screening_evals: None,
         }
     }
 }
@@ -342,17 +314,6 @@ impl OptimizerSettings {
         settings
     }
 
-    /// The same settings with `preset`'s options applied over them (the
-    /// phases' counts, the box and the failure policy stay).
-    pub fn with_preset(&self, preset: Preset) -> Self {
-        match preset {
-            Preset::None => self.clone(),
-            Preset::VboPlus => self
-                .with_flat_fit(FlatFit::PreferStructure)
-                .with_phases_mapped(plus_phase),
-        }
-    }
-
     /// The same budget with every trial drawn uniformly at random: the
     /// random-search baseline of the comparison study.
     pub fn random_only(&self) -> Self {
@@ -364,21 +325,6 @@ impl OptimizerSettings {
             }],
             ..self.clone()
         }
-    }
-}
-
-/// A phase as [`Preset::VboPlus`] runs it.
-fn plus_phase(phase: &Phase) -> Phase {
-    match phase.selection {
-        Selection::Ei { xi, epsilon } => Phase {
-            selection: Selection::RiskEi {
-                kappa: PLUS_KAPPA,
-                xi,
-                epsilon,
-            },
-            ..*phase
-        },
-        _ => *phase,
     }
 }
 
@@ -543,7 +489,14 @@ fn check_surrogate(s: &SurrogateSettings) -> Result<(), SettingsError> {
     if let Some(m) = s.max_points {
         at_least("surrogate.max_points", m, 2)?;
     }
-    Ok(())
+    match s.screening_evals {
+        Some(n) if !(1..=MAX_EVALS).contains(&n) => Err(SettingsError::OutOfRange {
+            key: "surrogate.screening_evals".to_owned(),
+            value: f64::from(n),
+            message: "must be from 1 to 1500",
+        }),
+        _ => Ok(()),
+    }
 }
 
 /// An EI phase's ξ (finite, not negative) and ε (a probability).

@@ -53,6 +53,7 @@
 //! # penalty = 5.0            # penalty: the cost recorded for a failed trial
 //! ```
 
+mod failures;
 mod raw;
 
 use std::collections::BTreeMap;
@@ -65,11 +66,11 @@ use toml::Spanned;
 use crate::acquisition::{check_ignorance, SelectionRule, DEFAULT_IGNORANCE, MAX_KAPPA};
 use crate::objective::{check_parameters, Objective, ObjectiveError, ObjectiveSpec};
 use crate::optimizer::{
-    AcquisitionSettings, FailurePolicy, OptimizerSettings, Selection, SettingsError,
-    SurrogateSettings,
+    AcquisitionSettings, OptimizerSettings, Selection, SettingsError, SurrogateSettings,
 };
 use crate::space::Space;
-use raw::{FailureKind, PhaseKind, RawFailures, RawPhase, RawReport, RawScenario};
+use crate::surrogate::fit;
+use raw::{PhaseKind, RawPhase, RawReport, RawScenario};
 
 /// ξ of an `ei` phase that gives none: one signal std σ_f of the cost
 /// kernel (ξ is in units of σ_f, so this explores the same on any cost
@@ -323,6 +324,20 @@ impl Validator<'_> {
         usize::try_from(v).or_else(|_| self.err(key, value.span(), format!("{v} is too large")))
     }
 
+    /// A cap on evaluations: from 1 to [`fit::MAX_EVALS`].
+    fn evaluations(&mut self, key: &str, value: &Spanned<i64>) -> Result<u32, ScenarioError> {
+        self.at(key, value.span());
+        let v = *value.get_ref();
+        match u32::try_from(v) {
+            Ok(n) if (1..=fit::MAX_EVALS).contains(&n) => Ok(n),
+            _ => self.err(
+                key,
+                value.span(),
+                format!("must be from 1 to {}, got {v}", fit::MAX_EVALS),
+            ),
+        }
+    }
+
     fn validate(mut self, raw: RawScenario) -> Result<Scenario, ScenarioError> {
         let name = raw.name.get_ref().trim().to_owned();
         if name.is_empty() {
@@ -370,6 +385,12 @@ impl Validator<'_> {
             flat_fit: raw.surrogate.flat_fit,
             failures: raw.surrogate.failures,
             warm_start: raw.surrogate.warm_start,
+            screening_evals: raw
+                .surrogate
+                .screening_evals
+                .as_ref()
+                .map(|m| self.evaluations("surrogate.screening_evals", m))
+                .transpose()?,
         });
         self.at("phases", raw.phases.span());
         for (i, p) in raw.phases.get_ref().iter().enumerate() {
@@ -543,49 +564,5 @@ impl Validator<'_> {
         };
         let count = self.count(&key("count"), &p.count)?;
         Ok((selection, count))
-    }
-
-    /// The `[failures]` section: the policy and the one setting it takes.
-    fn failures(&mut self, raw: &RawFailures) -> Result<FailurePolicy, ScenarioError> {
-        let kind = *raw.policy.get_ref();
-        if kind != FailureKind::Retry {
-            if let Some(v) = &raw.retries {
-                return self.err(
-                    "failures.retries",
-                    v.span(),
-                    "applies only to policy = \"retry\"",
-                );
-            }
-        }
-        if kind != FailureKind::Penalty {
-            if let Some(v) = &raw.penalty {
-                return self.err(
-                    "failures.penalty",
-                    v.span(),
-                    "applies only to policy = \"penalty\"",
-                );
-            }
-        }
-        Ok(match kind {
-            FailureKind::Stop => FailurePolicy::Stop,
-            FailureKind::Skip => FailurePolicy::Skip,
-            FailureKind::Retry => FailurePolicy::Retry {
-                retries: match &raw.retries {
-                    Some(v) => self.count("failures.retries", v)?,
-                    None => 1,
-                },
-            },
-            FailureKind::Penalty => match &raw.penalty {
-                Some(v) => {
-                    self.at("failures.penalty", v.span());
-                    FailurePolicy::Penalty { cost: *v.get_ref() }
-                }
-                None => return self.err(
-                    "failures.penalty",
-                    raw.policy.span(),
-                    "is required for policy = \"penalty\" (the cost recorded for a failed trial)",
-                ),
-            },
-        })
     }
 }

@@ -80,6 +80,7 @@ pub(super) struct RawSurrogate {
     pub(super) failures: FailureModel,
     #[serde(default)]
     pub(super) warm_start: bool,
+    pub(super) screening_evals: Option<Spanned<i64>>,
 }
 
 pub(super) fn default_model_restarts() -> Spanned<i64> {

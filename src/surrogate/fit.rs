@@ -32,6 +32,9 @@ pub fn jitters() -> impl Iterator<Item = f64> {
         .take_while(|j| *j <= MAX_JITTER * 1.000_001)
 }
 
+/// The default cap on objective evaluations per start.
+pub const MAX_EVALS: u32 = 1500;
+
 /// How to fit a surrogate.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FitSettings {
@@ -49,6 +52,12 @@ pub struct FitSettings {
     pub screening_ftol_abs: f64,
     /// The cap on objective evaluations per start.
     pub max_evals: u32,
+    /// The cap on evaluations per start while screening (`max_evals` by
+    /// default). A start only has to show which basin it is in for the
+    /// best one to be polished, so a cap well below a full run trades a
+    /// little of the screening's reach for time (issue #19; STUDY.md, "Fit
+    /// time vs N").
+    pub screening_max_evals: u32,
     /// What a VHGP fit does when its best optimum is flat.
     pub flat_fit: FlatFit,
 }
@@ -60,7 +69,8 @@ impl Default for FitSettings {
             priors: Priors::default(),
             ftol_abs: 1e-5,
             screening_ftol_abs: 1e-2,
-            max_evals: 1500,
+            max_evals: MAX_EVALS,
+            screening_max_evals: MAX_EVALS,
             flat_fit: FlatFit::Keep,
         }
     }
@@ -240,7 +250,7 @@ pub fn validate(x: &[Vec<f64>], y: &[f64]) -> Result<usize, DataError> {
 
 /// Maximizes `objective` (which returns the log evidence and writes its
 /// gradient, or `None` for a rejected point) on the box: every start is run
-/// to the loose `screening_ftol_abs`, and the best result is then polished
+/// to the loose `screening_ftol_abs` (or `screening_max_evals`), and the best result is then polished
 /// to `ftol_abs`. On eight Hartmann-3 data sets (N = 45, D = 3) this found
 /// the same optimum as running every start to 1e-5 (F̂ within 1e-3) with
 /// two to four times fewer evaluations.
@@ -259,12 +269,12 @@ where
     F: Fn(&[f64], &mut [f64]) -> Option<f64> + Sync,
     A: FnOnce(&Multistart) -> Option<Minimum>,
 {
-    let tolerances = |ftol_abs| Tolerances {
+    let tolerances = |ftol_abs, max_evals| Tolerances {
         ftol_rel: 0.0,
         ftol_abs,
         xtol_rel: 0.0,
         xtol_abs: 0.0,
-        max_evals: settings.max_evals,
+        max_evals,
         constraint_tol: 1e-8,
     };
     let problem = Slsqp::new(lower, upper)?;
@@ -278,12 +288,13 @@ where
             PENALTY
         }
     };
-    let screen = problem
-        .clone()
-        .with_tolerances(tolerances(settings.screening_ftol_abs));
+    let screen = problem.clone().with_tolerances(tolerances(
+        settings.screening_ftol_abs,
+        settings.screening_max_evals,
+    ));
     // The starts are independent: run them on every core.
     let mut run = optim::multistart_parallel(&screen, negated, starts)?;
-    let polish = problem.with_tolerances(tolerances(settings.ftol_abs));
+    let polish = problem.with_tolerances(tolerances(settings.ftol_abs, settings.max_evals));
     run.best = polished(&polish, negated, &run.best);
     let other = alternative(&run).map(|m| polished(&polish, negated, &m));
     Ok((run, other))
@@ -315,4 +326,54 @@ pub(crate) fn uniform_in<R: Rng + ?Sized>(ranges: &[(f64, f64)], rng: &mut R) ->
         .iter()
         .map(|&(lo, hi)| lo + (hi - lo) * rng.gen::<f64>())
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `−(Rosenbrock)`, with its gradient: a long curved valley that SLSQP
+    /// needs dozens of evaluations to follow from any start.
+    fn negated_rosenbrock(p: &[f64], g: &mut [f64]) -> Option<f64> {
+        let (a, b) = (1.0 - p[0], p[1] - p[0] * p[0]);
+        g[0] = -(-2.0 * a - 400.0 * p[0] * b);
+        g[1] = -(200.0 * b);
+        Some(-(a * a + 100.0 * b * b))
+    }
+
+    /// The screening cap bounds every start's screening run and leaves the
+    /// polish of the best start its full budget: with a cap of 5 no
+    /// screened start takes more than 5 evaluations, the uncapped ones take
+    /// more, and the polished best still reaches the valley's minimum.
+    #[test]
+    fn the_screening_cap_bounds_each_start_and_the_polish_runs_on() {
+        let starts = vec![vec![-1.5, 2.0], vec![1.8, -0.5], vec![0.0, 0.0]];
+        let fit = |screening_max_evals| {
+            let settings = FitSettings {
+                screening_max_evals,
+                ftol_abs: 1e-12,
+                ..FitSettings::default()
+            };
+            maximize(
+                vec![-2.0; 2],
+                vec![2.0; 2],
+                &starts,
+                &settings,
+                negated_rosenbrock,
+                |_| None,
+            )
+            .expect("maximizes")
+            .0
+        };
+        let full = fit(MAX_EVALS);
+        let capped = fit(5);
+        let longest = |run: &Multistart| run.minima.iter().map(|m| m.evaluations).max();
+        assert!(longest(&full) > Some(5), "{:?}", full.minima);
+        assert!(longest(&capped) <= Some(5), "{:?}", capped.minima);
+        assert!(capped.best.evaluations > 5, "{:?}", capped.best);
+        for run in [&full, &capped] {
+            assert!(run.best.value < 1e-6, "{:?}", run.best);
+            assert!((run.best.x[0] - 1.0).abs() < 1e-3, "{:?}", run.best);
+        }
+    }
 }
