@@ -57,3 +57,33 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     let tail: f64 = ra.iter().zip(rb).map(|(x, y)| x * y).sum();
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Every order from 1 to 40 and a few larger ones (every remainder of
+    /// the dot's chunks of four): the inverse that nalgebra computes by
+    /// solving against the identity, to 1e-12 of its largest entry, and
+    /// `A A⁻¹ = I` to 1e-10, for random SPD matrices `G Gᵀ + n I`.
+    #[test]
+    fn the_inverse_matches_a_solve_against_the_identity() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        for n in (1..=40).chain([63, 64, 65, 133]) {
+            let g = DMatrix::from_fn(n, n, |_, _| rng.gen::<f64>() - 0.5);
+            let a = &g * g.transpose() + DMatrix::identity(n, n) * n as f64;
+            let chol = Cholesky::new(a.clone()).expect("SPD");
+            let inverse = spd_inverse(&chol);
+            let reference = chol.inverse();
+            let scale = reference.amax();
+            for (f, r) in inverse.iter().zip(reference.iter()) {
+                assert!((f - r).abs() <= 1e-12 * scale, "n = {n}: {f} vs {r}");
+            }
+            assert_eq!(inverse, inverse.transpose(), "n = {n}: symmetric");
+            let identity = &a * &inverse;
+            assert!((identity - DMatrix::identity(n, n)).amax() <= 1e-10, "n = {n}");
+        }
+    }
+}
