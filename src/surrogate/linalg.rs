@@ -83,7 +83,10 @@ mod tests {
             }
             assert_eq!(inverse, inverse.transpose(), "n = {n}: symmetric");
             let identity = &a * &inverse;
-            assert!((identity - DMatrix::identity(n, n)).amax() <= 1e-10, "n = {n}");
+            assert!(
+                (identity - DMatrix::identity(n, n)).amax() <= 1e-10,
+                "n = {n}"
+            );
         }
     }
 }
