@@ -1431,6 +1431,45 @@ fn a_run_with_failures_mixture_searches_and_selects_on_the_mixture() {
     );
 }
 
+/// MIXTURE_RUN with its `ei` phase replaced by `phase`, run: trial 11 (the
+/// phase's first), the mixture fitted to the 10 random trials on its
+/// stream, and that stream.
+fn first_trial_of(phase: &str) -> (f64, Model, ChaCha8Rng) {
+    let text = MIXTURE_RUN.replace("kind = \"ei\"\ncount = 6\nxi = 0.1\n", phase);
+    assert_ne!(text, MIXTURE_RUN);
+    let scenario = vbo::Scenario::parse(&text, "phase.toml").expect("scenario");
+    let dir = tempfile::tempdir().expect("temp dir");
+    run(&scenario, dir.path(), false);
+    let journal = std::fs::read_to_string(dir.path().join("evaluations.csv")).expect("journal");
+    let rows = rows(&journal);
+    let (fitted, rng) = refit(&rows, 10, false);
+    (rows[11][2].parse().expect("x"), fitted, rng)
+}
+
+/// Trial 11 of a run whose `ei` phase is `phase` is where `pick` (the
+/// maximizer of the mixture's criterion, model space) goes on the mixture
+/// refitted on its stream, and the cost model's own `criterion` (on the
+/// same stream) would have sent it elsewhere.
+fn assert_the_mixture_chose(phase: &str, criterion: &vbo::acquisition::Criterion, pick: Pick) {
+    let (trial_11, fitted, rng) = first_trial_of(phase);
+    let problem = Slsqp::new(vec![0.0], vec![1.0]).expect("a box");
+    let mixture = Mixture::fitted(&fitted, fitted.failures().expect("a failure part"));
+    let z = pick(&mixture, &problem, &mut rng.clone());
+    assert_eq!(fitted.from_model_space(&z)[0], trial_11);
+    let cost_model_only =
+        vbo::acquisition::maximize(fitted.surrogate(), criterion, &problem, 5, &mut rng.clone())
+            .expect("maximizes");
+    let elsewhere = fitted.from_model_space(&cost_model_only.z)[0];
+    println!("trial 11 at {trial_11:.4}; the cost model's own criterion at {elsewhere:.4}");
+    assert!(
+        (elsewhere - trial_11).abs() > 1e-3,
+        "{elsewhere} vs {trial_11}"
+    );
+}
+
+/// The mixture criterion's maximizer over a problem, from a stream.
+type Pick = fn(&Mixture, &Slsqp, &mut ChaCha8Rng) -> Vec<f64>;
+
 /// An `eri` phase on a mixture scenario searches the mixture: trial 11 is
 /// the maximizer of the mixture's ERI on the mixture fitted to the 10
 /// random trials, on trial 11's stream, not the ERI of the cost model of
@@ -1438,41 +1477,14 @@ fn a_run_with_failures_mixture_searches_and_selects_on_the_mixture() {
 #[test]
 fn an_eri_phase_on_a_mixture_scenario_searches_the_mixtures_eri() {
     use vbo::acquisition::mixture::MixtureImprovement;
-    use vbo::acquisition::Criterion;
-    let text = MIXTURE_RUN.replace(
-        "kind = \"ei\"\ncount = 6\nxi = 0.1\n",
+    assert_the_mixture_chose(
         "kind = \"eri\"\ncount = 6\nkappa = 1.0\nxi0 = 0.1\n",
-    );
-    assert_ne!(text, MIXTURE_RUN);
-    let scenario = vbo::Scenario::parse(&text, "eri.toml").expect("scenario");
-    let dir = tempfile::tempdir().expect("temp dir");
-    run(&scenario, dir.path(), false);
-    let journal = std::fs::read_to_string(dir.path().join("evaluations.csv")).expect("journal");
-    let rows = rows(&journal);
-    let problem = Slsqp::new(vec![0.0], vec![1.0]).expect("a box");
-    let (fitted, rng) = refit(&rows, 10, false);
-    let failures = fitted.failures().expect("a failure part");
-    let nodes = vbo::acquisition::DEFAULT_NODES;
-    let eri = MixtureImprovement::eri(&Mixture::fitted(&fitted, failures), 1.0, 0.1, nodes)
-        .expect("prepares");
-    let (z, _) = eri
-        .maximize(&problem, 5, &mut rng.clone())
-        .expect("maximizes");
-    let trial_11: f64 = rows[11][2].parse().expect("x");
-    assert_eq!(fitted.from_model_space(&z)[0], trial_11);
-    let cost_model_only = vbo::acquisition::maximize(
-        fitted.surrogate(),
-        &Criterion::eri(1.0, 0.1),
-        &problem,
-        5,
-        &mut rng.clone(),
-    )
-    .expect("maximizes");
-    let elsewhere = fitted.from_model_space(&cost_model_only.z)[0];
-    println!("trial 11 at {trial_11:.4}; the cost model's own ERI at {elsewhere:.4}");
-    assert!(
-        (elsewhere - trial_11).abs() > 1e-3,
-        "{elsewhere} vs {trial_11}"
+        &vbo::acquisition::Criterion::eri(1.0, 0.1),
+        |mixture, problem, rng| {
+            let nodes = vbo::acquisition::DEFAULT_NODES;
+            let eri = MixtureImprovement::eri(mixture, 1.0, 0.1, nodes).expect("prepares");
+            eri.maximize(problem, 5, rng).expect("maximizes").0
+        },
     );
 }
 
@@ -1484,43 +1496,16 @@ fn an_eri_phase_on_a_mixture_scenario_searches_the_mixtures_eri() {
 #[test]
 fn a_risk_ei_phase_on_a_mixture_scenario_searches_the_mixtures_risk_ei() {
     use vbo::acquisition::mixture::MixtureRiskImprovement;
-    use vbo::acquisition::Criterion;
-    let text = MIXTURE_RUN.replace(
-        "kind = \"ei\"\ncount = 6\nxi = 0.1\n",
+    assert_the_mixture_chose(
         "kind = \"risk_ei\"\ncount = 6\nkappa = 1.5\nxi = 0.1\nepsilon = 0.0\n",
-    );
-    assert_ne!(text, MIXTURE_RUN);
-    let scenario = vbo::Scenario::parse(&text, "risk-ei.toml").expect("scenario");
-    let dir = tempfile::tempdir().expect("temp dir");
-    run(&scenario, dir.path(), false);
-    let journal = std::fs::read_to_string(dir.path().join("evaluations.csv")).expect("journal");
-    let rows = rows(&journal);
-    let problem = Slsqp::new(vec![0.0], vec![1.0]).expect("a box");
-    let (fitted, rng) = refit(&rows, 10, false);
-    let failures = fitted.failures().expect("a failure part");
-    let ei = MixtureRiskImprovement::new(&Mixture::fitted(&fitted, failures), 1.5, 0.1)
-        .expect("prepares");
-    let (z, _) = ei
-        .maximize(&problem, 5, &mut rng.clone())
-        .expect("maximizes");
-    let trial_11: f64 = rows[11][2].parse().expect("x");
-    assert_eq!(fitted.from_model_space(&z)[0], trial_11);
-    let cost_model_only = vbo::acquisition::maximize(
-        fitted.surrogate(),
-        &Criterion::RiskEi {
+        &vbo::acquisition::Criterion::RiskEi {
             kappa: 1.5,
             xi: 0.1,
         },
-        &problem,
-        5,
-        &mut rng.clone(),
-    )
-    .expect("maximizes");
-    let elsewhere = fitted.from_model_space(&cost_model_only.z)[0];
-    println!("trial 11 at {trial_11:.4}; the cost model's own risk EI at {elsewhere:.4}");
-    assert!(
-        (elsewhere - trial_11).abs() > 1e-3,
-        "{elsewhere} vs {trial_11}"
+        |mixture, problem, rng| {
+            let ei = MixtureRiskImprovement::new(mixture, 1.5, 0.1).expect("prepares");
+            ei.maximize(problem, 5, rng).expect("maximizes").0
+        },
     );
 }
 
