@@ -858,6 +858,32 @@ fn best_trial_ei(model: &Model, ln: impl Fn(&[f64]) -> f64) -> f64 {
         .fold(f64::NEG_INFINITY, f64::max)
 }
 
+/// At six z across (0, 1): `ln` (a log EI with its gradient) against
+/// `direct(z)`, an independent value, to `tol` relative, and its gradient
+/// against central differences to 1e-5; the worst relative gradient error.
+fn check_ln_ei(
+    ln: &dyn Fn(&[f64], &mut [f64]) -> f64,
+    direct: &dyn Fn(f64) -> f64,
+    tol: f64,
+    label: &str,
+) -> f64 {
+    let mut worst = 0.0_f64;
+    for z in [0.02, 0.25, 0.5, 0.58, 0.8, 0.97] {
+        let mut g = [0.0];
+        let value = ln(&[z], &mut g).exp();
+        let reference = direct(z);
+        assert!(
+            (value - reference).abs() <= tol * reference + 1e-300,
+            "{label}, z {z}: {value} vs {reference}"
+        );
+        let fd = central_difference(|z| ln(&[z], &mut [0.0]), z);
+        let error = (g[0] - fd).abs() / fd.abs().max(1e-2);
+        worst = worst.max(error);
+        assert!(error <= 1e-5, "{label}, z {z}: {} vs {fd}", g[0]);
+    }
+    worst
+}
+
 #[test]
 fn the_mixture_ei_is_the_predictives_its_gradient_checks_and_its_maximizer_beats_a_grid() {
     use vbo::acquisition::mixture::MixtureImprovement;
@@ -987,24 +1013,12 @@ fn the_mixture_eri_is_the_ei_over_a_bar_that_moves_with_the_std() {
             "{} vs {bar}",
             eri.bar()
         );
-        for z in [0.02, 0.25, 0.5, 0.58, 0.8, 0.97] {
-            let ln = eri.ln_ei(&[z], &mut g);
+        let direct = |z: f64| {
             let m = predict(z);
-            let direct = m.expected_improvement(bar - kappa * m.std(), &rule);
-            assert!(
-                (ln.exp() - direct).abs() <= 1e-10 * direct + 1e-300,
-                "seed {seed}, κ {kappa}, z {z}: {} vs {direct}",
-                ln.exp()
-            );
-            let fd = central_difference(|z| eri.ln_ei(&[z], &mut [0.0]), z);
-            let error = (g[0] - fd).abs() / fd.abs().max(1e-2);
-            worst = worst.max(error);
-            assert!(
-                error <= 1e-5,
-                "seed {seed}, κ {kappa}, z {z}: {} vs {fd}",
-                g[0]
-            );
-        }
+            m.expected_improvement(bar - kappa * m.std(), &rule)
+        };
+        let label = format!("seed {seed}, κ {kappa}");
+        worst = worst.max(check_ln_ei(&|z, g| eri.ln_ei(z, g), &direct, 1e-10, &label));
         let (z, value) = eri
             .maximize(&problem, 25, &mut ChaCha8Rng::seed_from_u64(9))
             .expect("maximizes");
@@ -1076,24 +1090,12 @@ fn the_mixture_risk_ei_is_its_targets_gaussian_improvement_and_its_maximizer_bea
             "{} vs {bar}",
             ei.bar()
         );
-        for z in [0.02, 0.25, 0.5, 0.58, 0.8, 0.97] {
-            let ln = ei.ln_ei(&[z], &mut g);
+        let direct = |z: f64| {
             let (t, v_ign) = target(z);
-            let direct = gaussian_integrals(t, v_ign, bar)[2];
-            assert!(
-                (ln.exp() - direct).abs() <= 1e-8 * direct + 1e-300,
-                "seed {seed}, κ {kappa}, z {z}: {} vs {direct}",
-                ln.exp()
-            );
-            let fd = central_difference(|z| ei.ln_ei(&[z], &mut [0.0]), z);
-            let error = (g[0] - fd).abs() / fd.abs().max(1e-2);
-            worst = worst.max(error);
-            assert!(
-                error <= 1e-5,
-                "seed {seed}, κ {kappa}, z {z}: {} vs {fd}",
-                g[0]
-            );
-        }
+            gaussian_integrals(t, v_ign, bar)[2]
+        };
+        let label = format!("seed {seed}, κ {kappa}");
+        worst = worst.max(check_ln_ei(&|z, g| ei.ln_ei(z, g), &direct, 1e-8, &label));
         let best_trial = best_trial_ei(&model, |z| ei.ln_ei(z, &mut [0.0]));
         let (_, from_trials) = ei
             .maximize(&problem, 0, &mut ChaCha8Rng::seed_from_u64(9))
