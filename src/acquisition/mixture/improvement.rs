@@ -8,11 +8,11 @@
 
 use rand::Rng;
 
-use super::{mixture_moments, mixture_spread, std_derivative, Mixture};
+use super::{check_kappa, mixture_moments, mixture_spread, std_derivative, Mixture};
 use crate::acquisition::maximize::{best_starts, into_feasible, random_starts};
 use crate::acquisition::penalty::{log_penalty, Exclusion};
+use crate::acquisition::AcquisitionError;
 use crate::acquisition::{log_expected_improvement, log_gaussian_improvement, HermiteRule};
-use crate::acquisition::{AcquisitionError, MAX_KAPPA};
 use crate::optim::{self, Slsqp};
 
 /// The failure mixture's expected improvement, prepared at one incumbent:
@@ -70,12 +70,7 @@ impl<'m> MixtureImprovement<'m> {
         nodes: usize,
     ) -> Result<Self, AcquisitionError> {
         const CRITERION: &str = "the failure mixture's ERI";
-        if !(kappa.is_finite() && kappa.abs() <= MAX_KAPPA) {
-            return Err(AcquisitionError::KappaRange {
-                criterion: CRITERION,
-                kappa,
-            });
-        }
+        check_kappa(kappa, CRITERION)?;
         let bar = bar(mixture, xi0, CRITERION, |theta| {
             mixture_moments(mixture, &mixture.model.to_model_space(theta))
                 .map(|(mean, var, _, _)| mean + kappa * var.max(0.0).sqrt())
@@ -197,12 +192,7 @@ impl<'m> MixtureRiskImprovement<'m> {
     /// Checks κ and ξ and finds the incumbent.
     pub fn new(mixture: &Mixture<'m>, kappa: f64, xi: f64) -> Result<Self, AcquisitionError> {
         const CRITERION: &str = "the failure mixture's risk EI";
-        if !(kappa.is_finite() && kappa.abs() <= MAX_KAPPA) {
-            return Err(AcquisitionError::KappaRange {
-                criterion: CRITERION,
-                kappa,
-            });
-        }
+        check_kappa(kappa, CRITERION)?;
         let bar = bar(mixture, xi, CRITERION, |theta| {
             mixture_spread(mixture, &mixture.model.to_model_space(theta))
                 .map(|s| s.mean + kappa * s.risk_var.max(0.0).sqrt())

@@ -168,6 +168,15 @@ pub fn mixture_moments(mixture: &Mixture, z: &[f64]) -> Option<(f64, f64, Vec<f6
     finite.then_some((mean, var, d_mean, d_var))
 }
 
+/// κ finite and within ±[`MAX_KAPPA`], for `criterion`.
+fn check_kappa(kappa: f64, criterion: &'static str) -> Result<(), AcquisitionError> {
+    if kappa.is_finite() && kappa.abs() <= MAX_KAPPA {
+        Ok(())
+    } else {
+        Err(AcquisitionError::KappaRange { criterion, kappa })
+    }
+}
+
 /// `∂√v = ∂v / (2 √v)` from `∂v` and `√v`, 0 where `√v` is 0 (a spread
 /// that vanishes has no slope SLSQP can follow).
 fn std_derivative(d_var: f64, std: f64) -> f64 {
@@ -301,14 +310,8 @@ pub fn select_mixture<R: Rng + ?Sized>(
             got: problem.dim(),
         });
     }
-    if let Some(&kappa) = kappas
-        .iter()
-        .find(|k| !k.is_finite() || k.abs() > MAX_KAPPA)
-    {
-        return Err(AcquisitionError::KappaRange {
-            criterion: "the failure mixture's CB",
-            kappa,
-        });
+    for &kappa in kappas {
+        check_kappa(kappa, "the failure mixture's CB")?;
     }
     if let SelectionRule::Risk { ignorance } = rule {
         check_ignorance(ignorance)?;
