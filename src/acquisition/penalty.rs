@@ -19,7 +19,12 @@
 //! beyond its ball. On `ln EI` the penalty adds `Σ_j ln φ_j`, so a member
 //! never repeats a pending policy and, where the acquisition allows,
 //! leaves its ball. CB and the risk bound are not probabilities of
-//! improvement, have no such product and rely on the believer alone.
+//! improvement, have no such product and rely on the believer alone. At
+//! κ > 0 that draws a batch together rather than apart: the believer
+//! shrinks the std at a pending policy, which CB then rewards, so the
+//! members of a `cb` batch land next to one another (within 0.004 of each
+//! other on a two-minima run at κ = 1.5, W = 4, in the session note of
+//! 2026-12-18); a batch that should spread wants `ei` phases.
 
 use crate::surrogate::Surrogate;
 
