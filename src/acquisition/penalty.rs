@@ -22,9 +22,10 @@
 //! improvement, have no such product and rely on the believer alone. At
 //! κ > 0 that draws a batch together rather than apart: the believer
 //! shrinks the std at a pending policy, which CB then rewards, so the
-//! members of a `cb` batch land next to one another (within 0.004 of each
-//! other on a two-minima run at κ = 1.5, W = 4, in the session note of
-//! 2026-12-18); a batch that should spread wants `ei` phases.
+//! members of a `cb` batch land next to one another (`two_minima`, 12
+//! random trials then `cb` at κ = 1.5, `vbo run --workers 4 --seed 2`: the
+//! four members of each batch within 0.004); a batch that should spread
+//! wants `ei` phases.
 
 use crate::surrogate::Surrogate;
 
