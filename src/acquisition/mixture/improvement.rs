@@ -19,8 +19,8 @@ use crate::optim::{self, Slsqp};
 /// `EI = p EI_fail + (1 − p) EI_ok` over the bar `J_best + ξ σ_f s_y`,
 /// with `J_best` the least mixture mean over the evaluated policies
 /// (failed ones included) and the pending ones, `σ_f` the cost kernel's
-/// signal std and `s_y`
-/// the output transform's std (so ξ means what it means for eq. 12).
+/// signal std and `s_y` the output transform's std (so ξ means what it
+/// means for eq. 12).
 /// Maximized through `ln EI`, whose gradient in `z` is
 /// `(w_f − w_ok) ∂p + p w_f ∂L_f + (1 − p) w_ok ∂L_ok`, with `L = ln EI`
 /// of each part and `w = e^{L − ln EI}`.

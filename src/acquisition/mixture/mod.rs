@@ -1,11 +1,11 @@
 //! Acquisition on a model with a failure part (issue #17): the failure
 //! mixture's expected improvement and ERI ([`MixtureImprovement`]), its
-//! risk EI
-//! ([`MixtureRiskImprovement`]), and the
-//! runtime risk adjustment, for each κ the policy maximizing eq. 19's CB of
-//! the mixture, `−(E[J] + κ √V[J])` with its moments
-//! ([`crate::surrogate::mixture`]). A κ > 0 then pays for the chance of a
-//! fall as for any other spread, and a κ < 0 is drawn to it.
+//! risk EI ([`MixtureRiskImprovement`]), and the runtime risk adjustment,
+//! for each κ the policy maximizing eq. 19's CB of the mixture,
+//! `−(E[J] + κ √V[J])` with its moments ([`crate::surrogate::mixture`]). A
+//! κ > 0 then pays for the chance of a fall as for any other spread, and a
+//! κ < 0 is drawn to it. Each reads the mixture through [`Mixture`], whose
+//! cost model believes the pending trials of a batch.
 //!
 //! Risk and ignorance in the mixture (issue #20's rule, for falls): with
 //! `q = E[π²]` of the fall probability `π = σ(f)` over the classifier's
