@@ -24,23 +24,18 @@ pub(super) fn maximize<R: Rng + ?Sized>(
 ) -> Result<Vec<f64>, BoError> {
     let (restarts, nodes) = (settings.restarts, settings.nodes);
     let problem = model_space(model)?;
-    let believer = if believed.is_empty() {
-        None
+    let (believer, exclusions) = if believed.is_empty() {
+        (None, Vec::new())
     } else {
-        Some(
-            model
-                .believer(believed)
-                .map_err(|source| BoError::Pending {
-                    pending: believed.len(),
-                    source,
-                })?,
-        )
-    };
-    let exclusions = if believed.is_empty() {
-        Vec::new()
-    } else {
+        let believer = model
+            .believer(believed)
+            .map_err(|source| BoError::Pending {
+                pending: believed.len(),
+                source,
+            })?;
         let believed_z: Vec<Vec<f64>> = believed.iter().map(|t| model.to_model_space(t)).collect();
-        acquisition::exclusions(model.surrogate(), &believed_z)
+        let exclusions = acquisition::exclusions(model.surrogate(), &believed_z);
+        (Some(believer), exclusions)
     };
     let on_mixture = model.failures().map(|f| match &believer {
         Some(b) => Mixture::believing(model, f, b, believed),
