@@ -408,3 +408,104 @@ fn the_penalized_ei_is_ei_times_the_hand_computed_penalties() {
         }
     }
 }
+
+/// CB and the risk bound beside pending balls are `softplus(v) Π_j φ_j`,
+/// `v` the bound itself (model costs are in units of the training costs'
+/// std), computed here from the plain bound and the balls; the gradient is
+/// the central difference of that product.
+#[test]
+fn the_penalized_bounds_are_softplus_times_the_hand_computed_penalties() {
+    use vbo::acquisition::{exclusions, Acquisition, Criterion, Exclusion};
+    let model = sloped_2d_model();
+    let base = model.surrogate();
+    let balls: Vec<Exclusion> = exclusions(base, &[vec![0.3, 0.6], vec![0.7, 0.3]]);
+    let phi = |z: &[f64]| -> f64 {
+        balls
+            .iter()
+            .map(|b| {
+                let d = b
+                    .centre
+                    .iter()
+                    .zip(z)
+                    .map(|(c, v)| (v - c).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
+                let p = vbo::acquisition::penalty::SHARPNESS;
+                d / (d.powf(p) + b.radius.powf(p)).powf(1.0 / p)
+            })
+            .product()
+    };
+    let softplus = |v: f64| v.exp().ln_1p();
+    let h = 1e-6;
+    for criterion in [
+        Criterion::Cb { kappa: 1.5 },
+        Criterion::Cb { kappa: -1.0 },
+        Criterion::Risk {
+            kappa: -2.0,
+            ignorance: 1.0,
+        },
+    ] {
+        let plain = Acquisition::new(base, &criterion).expect("acquisition");
+        let penalized = Acquisition::new(base, &criterion)
+            .expect("acquisition")
+            .excluding(balls.clone());
+        let product = |z: &[f64]| softplus(plain.score(z).expect("bound")) * phi(z);
+        for z in [[0.32, 0.61], [0.5, 0.5], [0.69, 0.2], [0.1, 0.9]] {
+            let (value, gradient) = penalized.score_with_gradient(&z).expect("penalized");
+            let expected = product(&z);
+            assert!(phi(&z) < 1.0, "at {z:?} the penalty bites");
+            assert!(
+                (value - expected).abs() <= 1e-9 * expected,
+                "{criterion:?} at {z:?}: {value} vs {expected}"
+            );
+            for d in 0..2 {
+                let (mut up, mut down) = (z, z);
+                up[d] += h;
+                down[d] -= h;
+                let fd = (product(&up) - product(&down)) / (2.0 * h);
+                assert!(
+                    (gradient[d] - fd).abs() <= 1e-4 * fd.abs().max(1e-3 * value),
+                    "{criterion:?} ∂/∂z{d} at {z:?}: {} vs {fd}",
+                    gradient[d]
+                );
+            }
+        }
+    }
+}
+
+/// A `cb` batch at κ = 1.5 spreads. Believing alone drew its members
+/// together (the believer shrinks the std at a pending policy, which CB at
+/// κ > 0 rewards: this batch's four members were within 0.001 of one
+/// another); with the softplus and the local penalties they are more than
+/// a hundredth of the box apart, and the batch is the same for the same
+/// data.
+#[test]
+fn four_cb_suggestions_at_a_positive_kappa_spread() {
+    let text = "name = \"cb-batch\"\n[objective]\nkind = \"two_minima\"\n\
+        [[parameters]]\nname = \"x\"\nlow = 0.0\nhigh = 1.0\n[surrogate]\nkind = \"vhgp\"\n\
+        [[phases]]\nkind = \"random\"\ncount = 12\n\
+        [[phases]]\nkind = \"cb\"\ncount = 8\nkappa = 1.5\n";
+    let scenario = Scenario::parse(text, "cb-batch.toml").expect("scenario");
+    let seed = 2;
+    let mut optimizer = Optimizer::new(scenario.settings().clone(), seed);
+    for i in 0..12 {
+        let s = optimizer.suggest().expect("suggest");
+        let trial = scenario
+            .objective()
+            .evaluate(&s.theta, &mut stream(seed, i, Stream::Trial))
+            .expect("trial");
+        optimizer.observe(&s.theta, trial.cost).expect("observe");
+    }
+    let batch = optimizer.suggest_batch(&[], 4).expect("batch");
+    let again = optimizer.suggest_batch(&[], 4).expect("batch");
+    assert_eq!(batch.suggestions, again.suggestions);
+    let x: Vec<f64> = batch.suggestions.iter().map(|s| s.theta[0]).collect();
+    assert!(batch.suggestions.iter().all(|s| s.phase == "cb"), "{x:?}");
+    assert_eq!(batch.suggestions[0], optimizer.suggest().expect("one"));
+    println!("members: {x:?}");
+    for i in 0..4 {
+        for j in 0..i {
+            assert!((x[i] - x[j]).abs() > 0.01, "members {j} and {i}: {x:?}");
+        }
+    }
+}

@@ -1515,8 +1515,8 @@ fn a_risk_ei_phase_on_a_mixture_scenario_searches_the_mixtures_risk_ei() {
 /// trials. In `vbo run --workers 2`, the second member of each batch is the
 /// maximizer of the mixture's criterion on the mixture fitted to the trials
 /// before the batch, its cost model believing the first member, with the
-/// first member's local penalty on the EI: for an `ei` batch
-/// (trials 11-12) the mixture's EI, for a `cb` batch (17-18) its CB. The
+/// first member's local penalty: for an `ei` batch (trials 11-12) the
+/// mixture's EI, for a `cb` batch (17-18) its CB through the softplus. The
 /// cost model's own believer would have picked elsewhere, so the test fails
 /// without the mixture's batch path.
 #[test]
@@ -1561,19 +1561,19 @@ fn a_batch_on_a_mixture_scenario_searches_the_mixture_believing_its_pending_tria
                 .expect("maximizes");
             (z, other.z)
         } else {
-            let chosen = select_mixture(
+            let chosen = vbo::acquisition::mixture::maximize_cb_excluding(
                 &mixture,
+                1.0,
+                &balls,
                 &problem,
-                SelectionRule::Cb,
-                &[1.0],
                 5,
                 &mut rng.clone(),
             )
-            .expect("selects");
+            .expect("maximizes");
             let criterion = Criterion::Cb { kappa: 1.0 };
             let other = maximize_excluding(&believer, &criterion, &problem, 5, balls, &mut rng)
                 .expect("maximizes");
-            (chosen[0].z.clone(), other.z)
+            (chosen, other.z)
         };
         let second = x(first + 1);
         assert_eq!(

@@ -70,9 +70,10 @@ pub fn maximize<R: Rng + ?Sized>(
     run(&acquisition, problem, &random, rng)
 }
 
-/// [`maximize`] with EI and ERI multiplied by the local penalties around
-/// pending policies (see [`super::penalty`]): a batch's member after the
-/// first.
+/// [`maximize`] with every criterion penalized around pending policies
+/// (EI, ERI and the risk EI times the local penalties, CB and the risk
+/// bound through a softplus times them; see [`super::penalty`]): a batch's
+/// member after the first.
 pub fn maximize_excluding<R: Rng + ?Sized>(
     surrogate: &dyn Surrogate,
     criterion: &Criterion,

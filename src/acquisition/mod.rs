@@ -336,8 +336,8 @@ impl<'s> Acquisition<'s> {
     }
 
     /// The same acquisition with EI, ERI and the risk EI multiplied by the
-    /// local penalties of `exclusions` (see [`penalty`]); CB and the risk
-    /// bound are left as they are.
+    /// local penalties of `exclusions`, and CB and the risk bound through a
+    /// softplus times the same penalties (see [`penalty`]).
     pub fn excluding(mut self, exclusions: Vec<Exclusion>) -> Self {
         self.exclusions = exclusions;
         self
@@ -364,7 +364,8 @@ impl<'s> Acquisition<'s> {
     }
 
     /// The criterion's value at `z`: EI (in model cost units, possibly
-    /// underflowed to 0 far from the data) or CB.
+    /// underflowed to 0 far from the data) or CB; beside pending policies
+    /// the penalized value (`softplus(CB) Π φ_j` for the bounds).
     pub fn score(&self, z: &[f64]) -> Result<f64, AcquisitionError> {
         self.score_with_gradient(z).map(|(value, _)| value)
     }
@@ -376,20 +377,20 @@ impl<'s> Acquisition<'s> {
     pub fn score_with_gradient(&self, z: &[f64]) -> Result<(f64, Vec<f64>), AcquisitionError> {
         let mut gradient = vec![0.0; z.len()];
         let objective = self.objective(z, &mut gradient)?;
-        match self.prepared {
-            Prepared::Improvement { .. } | Prepared::RiskImprovement { .. } => {
-                let value = objective.exp();
-                gradient.iter_mut().for_each(|g| *g *= value);
-                Ok((value, gradient))
-            }
-            Prepared::Bound { .. } | Prepared::Risk { .. } => Ok((objective, gradient)),
+        if self.is_log() {
+            let value = objective.exp();
+            gradient.iter_mut().for_each(|g| *g *= value);
+            Ok((value, gradient))
+        } else {
+            Ok((objective, gradient))
         }
     }
 
     /// What [`maximize`] maximizes, with its gradient written to
     /// `gradient`: `ln EI` for EI, ERI and the risk EI (same maximizer, but it stays
     /// finite and sloped where EI underflows), CB and the risk bound
-    /// themselves.
+    /// themselves; beside pending policies each with the log penalties
+    /// added, the bounds through `ln softplus` ([`penalty`]).
     pub fn objective(&self, z: &[f64], gradient: &mut [f64]) -> Result<f64, AcquisitionError> {
         let dim = self.surrogate.dim();
         for (what, got) in [
@@ -412,7 +413,7 @@ impl<'s> Acquisition<'s> {
                 for (g, (da, ds)) in gradient.iter_mut().zip(dp.latent_mean.iter().zip(&ds)) {
                     *g = -da - kappa * ds;
                 }
-                Ok(-p.latent_mean - kappa * s)
+                Ok(self.bounded(-p.latent_mean - kappa * s, z, gradient))
             }
             Prepared::Risk { kappa, ignorance } => {
                 let spread = Spread::with_gradient(&p, &dp);
@@ -421,7 +422,9 @@ impl<'s> Acquisition<'s> {
                         - kappa * spread.d_noise_std[d]
                         - ignorance * spread.d_latent_std[d];
                 }
-                Ok(-p.latent_mean - kappa * spread.noise_std - ignorance * spread.latent_std)
+                let value =
+                    -p.latent_mean - kappa * spread.noise_std - ignorance * spread.latent_std;
+                Ok(self.bounded(value, z, gradient))
             }
             Prepared::Improvement {
                 rule,
@@ -475,6 +478,27 @@ impl<'s> Acquisition<'s> {
             ln_ei
         } else {
             ln_ei + penalty::log_penalty(&self.exclusions, z, gradient)
+        }
+    }
+
+    /// A bound (CB, the risk bound) as it is outside a batch; beside
+    /// pending policies `ln softplus(bound)` plus their log penalties
+    /// ([`penalty::penalized_bound`]; model costs are in units of the
+    /// training costs' std already), `gradient` transformed to match.
+    fn bounded(&self, bound: f64, z: &[f64], gradient: &mut [f64]) -> f64 {
+        if self.exclusions.is_empty() {
+            bound
+        } else {
+            penalty::penalized_bound(&self.exclusions, bound, 1.0, z, gradient)
+        }
+    }
+
+    /// Whether [`Acquisition::objective`] is a log (of EI, or of a
+    /// batch member's penalized bound) rather than the score itself.
+    fn is_log(&self) -> bool {
+        match self.prepared {
+            Prepared::Improvement { .. } | Prepared::RiskImprovement { .. } => true,
+            Prepared::Bound { .. } | Prepared::Risk { .. } => !self.exclusions.is_empty(),
         }
     }
 }

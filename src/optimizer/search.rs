@@ -1,8 +1,8 @@
 //! Where a phase's criterion is maximized: on the fitted surrogate, or on
 //! its failure mixture when the model has a failure part (issue #17), and
 //! beside pending trials (a batch, issue #19) on the surrogate's kriging
-//! believer, the improvement criteria with the pending policies' local
-//! penalties ([`acquisition::penalty`]).
+//! believer, every criterion with the pending policies' local penalties
+//! ([`acquisition::penalty`]).
 
 use rand::Rng;
 
@@ -59,6 +59,9 @@ pub(super) fn maximize<R: Rng + ?Sized>(
                 .excluding(exclusions)
                 .maximize(&problem, restarts, rng)?
                 .0
+        }
+        (Some(m), Criterion::Cb { kappa }) if !exclusions.is_empty() => {
+            mixture::maximize_cb_excluding(&m, kappa, &exclusions, &problem, restarts, rng)?
         }
         (Some(m), Criterion::Cb { kappa }) => {
             let chosen =

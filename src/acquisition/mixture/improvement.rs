@@ -290,10 +290,11 @@ fn bar(
     Ok(best + xi * sigma_f * model.output_transform().std)
 }
 
-/// Maximizes `ln` (a log EI with its gradient) over `problem` from the
+/// Maximizes `ln` (a log EI, or a batch member's penalized CB, with its
+/// gradient) over `problem` from the
 /// best-scoring trials and `restarts` random starts; the maximizer, moved
 /// inside the constraints, and `e^ln` there.
-fn maximize_ln<R: Rng + ?Sized>(
+pub(super) fn maximize_ln<R: Rng + ?Sized>(
     mixture: &Mixture,
     problem: &Slsqp,
     restarts: usize,

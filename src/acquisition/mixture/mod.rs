@@ -41,6 +41,7 @@ pub use improvement::{MixtureImprovement, MixtureRiskImprovement};
 use rand::Rng;
 
 use super::maximize::{best_starts, into_feasible, random_starts};
+use super::penalty::{penalized_bound, Exclusion};
 use super::{check_ignorance, AcquisitionError, SelectionRule, MAX_KAPPA};
 use crate::optim::{self, Slsqp};
 use crate::surrogate::mixture::MixturePrediction;
@@ -59,10 +60,10 @@ use crate::surrogate::Surrogate;
 /// there would shrink it. The classifier and the failure cost stay as
 /// fitted: whether a pending trial falls is what it has not told yet, and
 /// a believed fall probability is not a label a classifier can learn from.
-/// So the improvement criteria also take the pending policies' local
-/// penalties (`excluding`, [`crate::acquisition::penalty`]), which keep a
-/// batch's members apart where the fall probability alone would pile them
-/// up.
+/// So every criterion also takes the pending policies' local penalties
+/// (`excluding`, and [`maximize_cb_excluding`] for CB;
+/// [`crate::acquisition::penalty`]), which keep a batch's members apart
+/// where the fall probability alone would pile them up.
 #[derive(Clone, Copy)]
 pub struct Mixture<'m> {
     model: &'m Model,
@@ -353,6 +354,28 @@ pub fn select_mixture<R: Rng + ?Sized>(
             })
         })
         .collect()
+}
+
+/// A member of a `cb` batch on the mixture beside pending policies: the
+/// maximizer of `ln softplus(CB / s_y) + Σ_j ln φ_j` over `problem` (model
+/// space), the mixture's CB being in cost units and `s_y` the training
+/// costs' std ([`crate::acquisition::penalty`]), from the best-scoring
+/// trials and `restarts` random starts.
+pub fn maximize_cb_excluding<R: Rng + ?Sized>(
+    mixture: &Mixture,
+    kappa: f64,
+    exclusions: &[Exclusion],
+    problem: &Slsqp,
+    restarts: usize,
+    rng: &mut R,
+) -> Result<Vec<f64>, AcquisitionError> {
+    check_kappa(kappa, "the failure mixture's CB")?;
+    let scale = mixture.model.output_transform().std;
+    let (z, _) = improvement::maximize_ln(mixture, problem, restarts, rng, |z, g| {
+        let v = cb(mixture, kappa, z, g);
+        penalized_bound(exclusions, v, scale, z, g)
+    })?;
+    Ok(z)
 }
 
 #[cfg(test)]
