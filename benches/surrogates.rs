@@ -1,6 +1,7 @@
 //! Surrogate speed: the squared-exponential kernel matrix (eq. 2) at N = 20,
-//! 45, 100 (D = 3); the VHGP bound F (eq. 7) with its gradient at the same
-//! sizes; a full VHGP fit (10 random restarts plus the GP start) and a full
+//! 45, 100 (D = 3); the VHGP bound F (eq. 7) with its gradient at those
+//! sizes and at N = 133 and 300 (issue #19), one evaluation on as many
+//! threads as rayon has; a full VHGP fit (10 random restarts plus the GP start) and a full
 //! homoscedastic GP fit (10 restarts) at N = 45, D = 3 on Hartmann-3 with
 //! input-dependent noise.
 
@@ -42,7 +43,7 @@ fn benches(c: &mut Criterion) {
     gram.finish();
 
     let mut group = c.benchmark_group("vhgp_bound_and_gradient_d3");
-    for n in [20, 45, 100] {
+    for n in [20, 45, 100, 133, 300] {
         let (x, y) = data(n, 1);
         let layout = Layout { n, d: 3 };
         let mut p = vec![0.5_f64.ln(); n];
