@@ -1,9 +1,9 @@
 //! Surrogate speed: the squared-exponential kernel matrix (eq. 2) at N = 20,
 //! 45, 100 (D = 3); the VHGP bound F (eq. 7) with its gradient at those
-//! sizes and at N = 133 and 300 (issue #19), one evaluation on as many
-//! threads as rayon has; a full VHGP fit (10 random restarts plus the GP start) and a full
-//! homoscedastic GP fit (10 restarts) at N = 45, D = 3 on Hartmann-3 with
-//! input-dependent noise.
+//! sizes and at N = 133 and 300 (issue #19's larger data); a full VHGP fit
+//! (10 random restarts plus the GP start) and a full homoscedastic GP fit
+//! (10 restarts) at N = 45, D = 3 on Hartmann-3 with input-dependent
+//! noise.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use rand::{Rng, SeedableRng};
