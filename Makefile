@@ -241,12 +241,13 @@ $(R)/study-plus-pendulum-heldout/summary.md: scenarios/fig3-pendulum-vbo.toml $(
 	rm -rf $(@D)
 	$(VBO) study $< --methods vbo,vbo-plus,bo,random --seeds 101..120 --out $(@D)
 
-# Issue #19: the fast fit (warm starts and each restart's screening capped
-# at 30 evaluations, the cap chosen by Hartmann-3 seed 1's CPU time before
-# any regret was seen) on copies of the three scenarios, paired by seed
-# with the shipped fit's vbo runs of study-plus and study-plus-heldout.
+# Issue #19: the fast fit (warm starts, each restart's screening capped at
+# 30 evaluations and SLSQP seeing log lambda / 0.1, the cap and the scale
+# chosen by fit times before any regret was seen) on copies of the three
+# scenarios, paired by seed with the shipped fit's vbo runs of study-plus
+# and study-plus-heldout.
 FAST_KINDS := fig1-synthetic-vbo branin-vbo hartmann3-vbo
-FAST_FIT = sed 's/^kind = "vhgp"$$/kind = "vhgp"\nwarm_start = true\nscreening_evals = 30/'
+FAST_FIT = sed 's/^kind = "vhgp"$$/kind = "vhgp"\nwarm_start = true\nscreening_evals = 30\nlambda_scale = 0.1/'
 define fast_fit_study
 	rm -rf $(@D) && mkdir -p $(@D)/scenarios
 	for s in $(PLUS_SCENARIOS); do $(FAST_FIT) $$s > $(@D)/$$s; done

@@ -12,7 +12,8 @@
 //!
 //! `fit_screened_*`: the same fit with every restart's screening run in
 //! full and capped at 30 and 50 bound evaluations (`[surrogate]
-//! screening_evals`, STUDY.md, "The fast fit").
+//! screening_evals`, STUDY.md, "The fast fit"), and capped at 30 with
+//! SLSQP seeing `log λ_i / 0.1` (`[surrogate] lambda_scale`).
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use rand::SeedableRng;
@@ -101,9 +102,15 @@ fn screened_benches(c: &mut Criterion) {
         let (x, y) = data(n, d);
         let mut group = c.benchmark_group(format!("fit_screened_d{d}_n{n}"));
         group.sample_size(10);
-        for (name, cap) in [("full", None), ("cap30", Some(30)), ("cap50", Some(50))] {
+        for (name, cap, lambda_scale) in [
+            ("full", None, 1.0),
+            ("cap30", Some(30), 1.0),
+            ("cap50", Some(50), 1.0),
+            ("cap30_lambda_scale0.1", Some(30), 0.1),
+        ] {
             let settings = FitSettings {
                 screening_max_evals: cap.unwrap_or(FitSettings::default().screening_max_evals),
+                lambda_scale,
                 ..FitSettings::default()
             };
             group.bench_function(name, |b| {

@@ -257,3 +257,50 @@ fn malformed_bounds_are_refused_naming_the_pair() {
     assert!(stderr(&o).contains("\"0-2\""), "{}", stderr(&o));
     assert!(!model.exists());
 }
+
+/// `--lambda-scale` reaches the fit (another path, so another model file)
+/// and is refused, naming its range, outside 0.001 to 1000.
+#[test]
+fn the_lambda_scale_reaches_the_fit_and_is_bounded() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let data = dir.path().join("data.csv");
+    write(&data, &evaluations());
+    let d = data.to_str().expect("utf-8 path");
+    let fitted = |scale: &str| {
+        let out = dir.path().join(format!("m{scale}.json"));
+        let m = out.to_str().expect("utf-8 path");
+        let o = vbo(&[
+            "fit",
+            "--data",
+            d,
+            "--params",
+            "a,b",
+            "--restarts",
+            "3",
+            "--lambda-scale",
+            scale,
+            "--out",
+            m,
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        std::fs::read_to_string(&out).expect("model file")
+    };
+    assert_ne!(fitted("1"), fitted("0.1"));
+    for bad in ["0", "-1", "2000", "x"] {
+        let o = vbo(&[
+            "fit",
+            "--data",
+            d,
+            "--params",
+            "a,b",
+            &format!("--lambda-scale={bad}"),
+            "--out",
+            "m.json",
+        ]);
+        assert!(
+            !o.status.success() && stderr(&o).contains("from 0.001 to 1000"),
+            "{bad}: {}",
+            stderr(&o)
+        );
+    }
+}

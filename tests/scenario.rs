@@ -298,6 +298,28 @@ fn max_points_needs_at_least_two() {
     assert_eq!(s.settings().surrogate().max_points, Some(40));
 }
 
+/// `lambda_scale` divides each `log λ_i` that SLSQP sees, from 0.001 to
+/// 1000; a scenario without it fits as the paper does (1).
+#[test]
+fn lambda_scale_is_a_number_from_a_thousandth_to_a_thousand() {
+    for v in ["0.0", "-0.1", "1000.5", "nan"] {
+        bad(
+            "kind = \"vhgp\"",
+            &format!("kind = \"vhgp\"\nlambda_scale = {v}"),
+            "surrogate.lambda_scale",
+            Some(22),
+        );
+    }
+    let s = Scenario::parse(GOOD, "t").expect("valid");
+    assert_eq!(s.settings().surrogate().lambda_scale, 1.0);
+    let s = Scenario::parse(
+        &GOOD.replace("kind = \"vhgp\"", "kind = \"vhgp\"\nlambda_scale = 0.1"),
+        "t",
+    )
+    .expect("valid");
+    assert_eq!(s.settings().surrogate().lambda_scale, 0.1);
+}
+
 /// `screening_evals` caps each restart's screening run, from 1 to 1500
 /// evaluations; a scenario without it screens in full.
 #[test]

@@ -72,6 +72,21 @@ pub(crate) struct FitArgs {
     /// `[surrogate] screening_evals`).
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=i64::from(vbo::surrogate::fit::MAX_EVALS)))]
     screening_evals: Option<u32>,
+    /// Let SLSQP see each log λ_i of the VHGP divided by C (0.001 to 1000;
+    /// default 1, the shipped fit): the same bound and optimum, another
+    /// path to it, faster on large data below 1 (a scenario's `[surrogate]
+    /// lambda_scale`).
+    #[arg(long, value_name = "C", default_value_t = 1.0, value_parser = lambda_scale)]
+    lambda_scale: f64,
+}
+
+/// `--lambda-scale`: a number within [`vbo::surrogate::fit::LAMBDA_SCALE`].
+fn lambda_scale(text: &str) -> Result<f64, String> {
+    let (lo, hi) = vbo::surrogate::fit::LAMBDA_SCALE;
+    match text.parse::<f64>() {
+        Ok(c) if (lo..=hi).contains(&c) => Ok(c),
+        _ => Err(format!("expected a number from {lo} to {hi}, got {text:?}")),
+    }
 }
 
 /// `--flat-fit`'s values ([`FlatFit`]).
@@ -110,6 +125,7 @@ pub(crate) fn fit(args: FitArgs) -> anyhow::Result<()> {
         screening_max_evals: args
             .screening_evals
             .unwrap_or(vbo::surrogate::fit::MAX_EVALS),
+        lambda_scale: args.lambda_scale,
         ..FitSettings::default()
     };
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);

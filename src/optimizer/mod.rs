@@ -475,6 +475,7 @@ impl Optimizer {
             },
             flat_fit: surrogate.flat_fit,
             screening_max_evals: surrogate.screening_evals.unwrap_or(fit::MAX_EVALS),
+            lambda_scale: surrogate.lambda_scale,
             ..FitSettings::default()
         };
         let space = self.settings.space();

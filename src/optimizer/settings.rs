@@ -11,7 +11,7 @@
 use crate::acquisition::MAX_KAPPA;
 use crate::design::Design;
 use crate::space::{Parameter, Space, SpaceError};
-use crate::surrogate::fit::{FlatFit, MAX_EVALS};
+use crate::surrogate::fit::{FlatFit, LAMBDA_SCALE, MAX_EVALS};
 pub use crate::surrogate::model::SurrogateKind;
 
 /// How a phase picks each of its trials (Algorithm 1's S and section III.C).
@@ -96,6 +96,10 @@ pub struct SurrogateSettings {
     /// ([`FitSettings::screening_max_evals`](crate::surrogate::fit::FitSettings::screening_max_evals));
     /// `None`: a full run.
     pub screening_evals: Option<u32>,
+    /// The VHGP fit's SLSQP sees each `log λ_i` divided by this
+    /// ([`FitSettings::lambda_scale`](crate::surrogate::fit::FitSettings::lambda_scale));
+    /// 1: as it is (the paper's fit).
+    pub lambda_scale: f64,
 }
 
 /// How the model treats failed trials that have a cost (a uBot fall, a
@@ -125,6 +129,7 @@ impl Default for SurrogateSettings {
             failures: FailureModel::Noise,
             warm_start: false,
             screening_evals: None,
+            lambda_scale: 1.0,
         }
     }
 }
@@ -489,14 +494,22 @@ fn check_surrogate(s: &SurrogateSettings) -> Result<(), SettingsError> {
     if let Some(m) = s.max_points {
         at_least("surrogate.max_points", m, 2)?;
     }
-    match s.screening_evals {
-        Some(n) if !(1..=MAX_EVALS).contains(&n) => Err(SettingsError::OutOfRange {
+    if let Some(n) = s.screening_evals.filter(|n| !(1..=MAX_EVALS).contains(n)) {
+        return Err(SettingsError::OutOfRange {
             key: "surrogate.screening_evals".to_owned(),
             value: f64::from(n),
             message: "must be from 1 to 1500",
-        }),
-        _ => Ok(()),
+        });
     }
+    let (lo, hi) = LAMBDA_SCALE;
+    if !(lo..=hi).contains(&s.lambda_scale) {
+        return Err(SettingsError::OutOfRange {
+            key: "surrogate.lambda_scale".to_owned(),
+            value: s.lambda_scale,
+            message: "must be from 0.001 to 1000",
+        });
+    }
+    Ok(())
 }
 
 /// An EI phase's ξ (finite, not negative) and ε (a probability).

@@ -338,6 +338,22 @@ impl Validator<'_> {
         }
     }
 
+    /// `[surrogate] lambda_scale`: within [`fit::LAMBDA_SCALE`].
+    fn lambda_scale(&mut self, value: &Spanned<f64>) -> Result<f64, ScenarioError> {
+        let key = "surrogate.lambda_scale";
+        self.at(key, value.span());
+        let (c, (lo, hi)) = (*value.get_ref(), fit::LAMBDA_SCALE);
+        if (lo..=hi).contains(&c) {
+            Ok(c)
+        } else {
+            self.err(
+                key,
+                value.span(),
+                format!("must be from {lo} to {hi}, got {c}"),
+            )
+        }
+    }
+
     fn validate(mut self, raw: RawScenario) -> Result<Scenario, ScenarioError> {
         let name = raw.name.get_ref().trim().to_owned();
         if name.is_empty() {
@@ -391,6 +407,10 @@ impl Validator<'_> {
                 .as_ref()
                 .map(|m| self.evaluations("surrogate.screening_evals", m))
                 .transpose()?,
+            lambda_scale: match &raw.surrogate.lambda_scale {
+                Some(c) => self.lambda_scale(c)?,
+                None => 1.0,
+            },
         });
         self.at("phases", raw.phases.span());
         for (i, p) in raw.phases.get_ref().iter().enumerate() {

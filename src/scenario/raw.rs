@@ -81,6 +81,7 @@ pub(super) struct RawSurrogate {
     #[serde(default)]
     pub(super) warm_start: bool,
     pub(super) screening_evals: Option<Spanned<i64>>,
+    pub(super) lambda_scale: Option<Spanned<f64>>,
 }
 
 pub(super) fn default_model_restarts() -> Spanned<i64> {

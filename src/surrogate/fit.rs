@@ -60,7 +60,18 @@ pub struct FitSettings {
     pub screening_max_evals: u32,
     /// What a VHGP fit does when its best optimum is flat.
     pub flat_fit: FlatFit,
+    /// The VHGP's SLSQP runs see each `log λ_i` divided by this (1: as it
+    /// is). SLSQP's quasi-Newton model starts from the identity, as if
+    /// every variable had the same curvature; the Λ block, coupled through
+    /// the dense `K_g`, curves far more than the hyperparameters, so a
+    /// scale below 1 starts it closer to the truth. The bound, its box and
+    /// its optimum are the same; only SLSQP's path to it changes (issue
+    /// #19; STUDY.md, "The fast fit").
+    pub lambda_scale: f64,
 }
+
+/// The range of [`FitSettings::lambda_scale`].
+pub const LAMBDA_SCALE: (f64, f64) = (1e-3, 1e3);
 
 impl Default for FitSettings {
     fn default() -> Self {
@@ -72,6 +83,7 @@ impl Default for FitSettings {
             max_evals: MAX_EVALS,
             screening_max_evals: MAX_EVALS,
             flat_fit: FlatFit::Keep,
+            lambda_scale: 1.0,
         }
     }
 }

@@ -20,7 +20,9 @@
 //! `restarts` random starts plus one from a homoscedastic GP's solution,
 //! inside the boxes of [`kernel::limits`](crate::surrogate::kernel::limits) and
 //! [`LOG_LAMBDA`]. A point whose `K_f + R` cannot be factorized even with the
-//! largest jitter is a rejected step.
+//! largest jitter is a rejected step. SLSQP may see each `log λ_i` divided
+//! by [`FitSettings::lambda_scale`] (1 by default): the same problem, in
+//! variables where its quasi-Newton start is closer to the curvature.
 //!
 //! **Prediction** (eq. 8-10): `a* = k_f*ᵀ (K_f + R)⁻¹ y`,
 //! `c*² = k_f** − k_f*ᵀ (K_f + R)⁻¹ k_f*`, `μ* = k_g*ᵀ β + μ₀`,
@@ -116,6 +118,7 @@ impl Vhgp {
     ) -> Result<Self, VhgpError> {
         let d = fit::validate(x, y)?;
         let layout = Layout { n: x.len(), d };
+        let scale = SolverScale::new(layout, settings.lambda_scale)?;
         let boxes = layout.boxes();
         let first = match start {
             Some(p) if p.len() == layout.len() => fit::clamped(p, &boxes),
@@ -131,14 +134,24 @@ impl Vhgp {
         let mut starts = vec![first];
         let ranges = layout.start_ranges();
         starts.extend((0..settings.restarts).map(|_| fit::uniform_in(&ranges, rng)));
-        let (lower, upper): (Vec<f64>, Vec<f64>) = boxes.into_iter().unzip();
-        let objective = |p: &[f64], g: &mut [f64]| {
-            let e = bound_escalating(x, y, p)?;
+        let starts: Vec<Vec<f64>> = starts.iter().map(|p| scale.solver_of(p)).collect();
+        let (lower, upper): (Vec<f64>, Vec<f64>) = boxes
+            .iter()
+            .enumerate()
+            .map(|(i, &(lo, hi))| (scale.at(i, lo), scale.at(i, hi)))
+            .unzip();
+        // Everything from here sees SLSQP's variables u; `p` is the layout's.
+        let objective = |u: &[f64], g: &mut [f64]| {
+            let p = scale.layout_of(u);
+            let e = bound_escalating(x, y, &p)?;
             g.copy_from_slice(&e.gradient);
-            Some(e.value + log_prior(layout, p, &settings.priors, g))
+            let value = e.value + log_prior(layout, &p, &settings.priors, g);
+            scale.gradient_to_solver(g);
+            Some(value)
         };
-        let build = |p: &[f64]| Self::from_log_parameters(x, y, p, settings.priors);
-        let explained = |p: &[f64]| build(p).ok().map(|v| v.explained());
+        let build =
+            |u: &[f64]| Self::from_log_parameters(x, y, &scale.layout_of(u), settings.priors);
+        let explained = |u: &[f64]| build(u).ok().map(|v| v.explained());
         // The polished best, built once: for the flatness test and as the
         // result.
         let best = std::cell::RefCell::new(None);
@@ -342,6 +355,55 @@ impl Vhgp {
 
 /// The start from a homoscedastic GP: its k_f, μ₀ = log σ_n², λ = ½ (so
 /// μ = μ₀1), a small σ_g² and ℓ_g = ℓ_f, clamped into the box.
+/// The variables SLSQP works in ([`FitSettings::lambda_scale`]):
+/// `u_i = log λ_i / c` on the Λ block, the hyperparameters as they are. At
+/// `c = 1` every map is the identity, bit for bit.
+#[derive(Debug, Clone, Copy)]
+struct SolverScale {
+    n: usize,
+    c: f64,
+}
+
+impl SolverScale {
+    fn new(layout: Layout, c: f64) -> Result<Self, VhgpError> {
+        let (lo, hi) = fit::LAMBDA_SCALE;
+        if !(lo..=hi).contains(&c) {
+            return Err(VhgpError::Parameters(format!(
+                "lambda_scale {c} is outside [{lo}, {hi}]"
+            )));
+        }
+        Ok(Self { n: layout.n, c })
+    }
+
+    /// Parameter `i` of the layout, of value `v`, as SLSQP sees it.
+    fn at(self, i: usize, v: f64) -> f64 {
+        if i < self.n {
+            v / self.c
+        } else {
+            v
+        }
+    }
+
+    fn solver_of(self, p: &[f64]) -> Vec<f64> {
+        p.iter().enumerate().map(|(i, &v)| self.at(i, v)).collect()
+    }
+
+    fn layout_of(self, u: &[f64]) -> Vec<f64> {
+        let (lambda, rest) = u.split_at(self.n.min(u.len()));
+        lambda
+            .iter()
+            .map(|v| v * self.c)
+            .chain(rest.iter().copied())
+            .collect()
+    }
+
+    /// `∂/∂u_i = c ∂/∂p_i` on the Λ block.
+    fn gradient_to_solver(self, g: &mut [f64]) {
+        let n = self.n.min(g.len());
+        g[..n].iter_mut().for_each(|v| *v *= self.c);
+    }
+}
+
 fn gp_start(layout: Layout, gp: &Gp, boxes: &[(f64, f64)]) -> Vec<f64> {
     let kf = gp.kernel();
     let kg = SquaredExponential::new((-2.0_f64).exp(), kf.lengthscales().to_vec());
@@ -383,5 +445,56 @@ mod tests {
         assert!(close(p[layout.kg_log_variance()], -2.0));
         assert_eq!(&p[layout.kg_log_lengthscales()], &ln_l[..]);
         assert!(close(p[layout.mu0()], gp.noise_variance().ln()));
+    }
+
+    /// SLSQP's variables: at c = 1 the maps are the identity bit for bit;
+    /// at c = 0.1 they round-trip, and the gradient SLSQP is handed is the
+    /// central difference of F̂ in its own variables, on a Λ entry and on a
+    /// hyperparameter. A scale outside [`fit::LAMBDA_SCALE`] is refused.
+    #[test]
+    fn solver_variables_scale_the_lambda_block_and_its_gradient() {
+        let x: Vec<Vec<f64>> = (0..9).map(|i| vec![i as f64 / 8.0]).collect();
+        let y: Vec<f64> = x.iter().map(|z| (5.0 * z[0]).cos() + 0.1 * z[0]).collect();
+        let layout = Layout { n: 9, d: 1 };
+        let mut p: Vec<f64> = (0..9).map(|i| -0.7 + 0.1 * f64::from(i)).collect();
+        p.extend([0.2, -1.2, -0.5, -1.0, -1.5]);
+        let identity = SolverScale::new(layout, 1.0).expect("valid");
+        for q in [identity.solver_of(&p), identity.layout_of(&p)] {
+            assert!(q.iter().zip(&p).all(|(a, b)| a.to_bits() == b.to_bits()));
+        }
+        let scale = SolverScale::new(layout, 0.1).expect("valid");
+        let u = scale.solver_of(&p);
+        assert!((u[0] - p[0] / 0.1).abs() < 1e-15 && u[9] == p[9]);
+        let back = scale.layout_of(&u);
+        assert!(back.iter().zip(&p).all(|(a, b)| (a - b).abs() < 1e-15));
+        let f = |u: &[f64]| -> f64 {
+            let e = bound_escalating(&x, &y, &scale.layout_of(u)).expect("factorizes");
+            e.value
+        };
+        let mut g = bound_escalating(&x, &y, &p).expect("factorizes").gradient;
+        scale.gradient_to_solver(&mut g);
+        let h = 1e-5;
+        for i in [0, 4, 9, 11] {
+            let (mut up, mut down) = (u.clone(), u.clone());
+            up[i] += h;
+            down[i] -= h;
+            let fd = (f(&up) - f(&down)) / (2.0 * h);
+            assert!(
+                (g[i] - fd).abs() <= 1e-6 * fd.abs().max(1.0),
+                "∂F/∂u_{i}: {} vs {fd}",
+                g[i]
+            );
+        }
+        for c in [0.0, f64::NAN, 1e4] {
+            let settings = FitSettings {
+                lambda_scale: c,
+                ..FitSettings::default()
+            };
+            let fitted = Vhgp::fit(&x, &y, &settings, &mut ChaCha8Rng::seed_from_u64(1));
+            assert!(
+                matches!(fitted, Err(VhgpError::Parameters(_))),
+                "{c}: {fitted:?}"
+            );
+        }
     }
 }
