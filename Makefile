@@ -241,23 +241,31 @@ $(R)/study-plus-pendulum-heldout/summary.md: scenarios/fig3-pendulum-vbo.toml $(
 	rm -rf $(@D)
 	$(VBO) study $< --methods vbo,vbo-plus,bo,random --seeds 101..120 --out $(@D)
 
-# Issue #19: the fast fit (warm starts, each restart's screening capped at
-# 30 evaluations and SLSQP seeing log lambda / 0.1, the cap and the scale
-# chosen by fit times before any regret was seen) on copies of the three
-# scenarios, paired by seed with the shipped fit's vbo runs of study-plus
-# and study-plus-heldout.
+# Issue #19: the fast fit (warm starts and each restart's screening capped
+# at 30 evaluations, the cap chosen by Hartmann-3 seed 1's CPU time before
+# any regret was seen) on copies of the three scenarios, paired by seed
+# with the shipped fit's vbo runs of study-plus and study-plus-heldout;
+# and the same with SLSQP seeing log lambda / 0.1 as well (the scale,
+# chosen by fit times before any regret was seen, left out of the fast fit).
 FAST_KINDS := fig1-synthetic-vbo branin-vbo hartmann3-vbo
-FAST_FIT = sed 's/^kind = "vhgp"$$/kind = "vhgp"\nwarm_start = true\nscreening_evals = 30\nlambda_scale = 0.1/'
+FAST_FIT = sed 's/^kind = "vhgp"$$/kind = "vhgp"\nwarm_start = true\nscreening_evals = 30/'
+FAST_SCALE_FIT = sed 's/^kind = "vhgp"$$/kind = "vhgp"\nwarm_start = true\nscreening_evals = 30\nlambda_scale = 0.1/'
 define fast_fit_study
 	rm -rf $(@D) && mkdir -p $(@D)/scenarios
-	for s in $(PLUS_SCENARIOS); do $(FAST_FIT) $$s > $(@D)/$$s; done
+	for s in $(PLUS_SCENARIOS); do $(2) $$s > $(@D)/$$s; done
 	$(VBO) study $(addprefix $(@D)/,$(PLUS_SCENARIOS)) --methods vbo --seeds $(1) --out $(@D)
 endef
 $(R)/study-fast/summary.md: $(PLUS_SCENARIOS) $(VBO)
-	$(call fast_fit_study,1..20)
+	$(call fast_fit_study,1..20,$(FAST_FIT))
 
 $(R)/study-fast-heldout/summary.md: $(PLUS_SCENARIOS) $(VBO)
-	$(call fast_fit_study,101..120)
+	$(call fast_fit_study,101..120,$(FAST_FIT))
+
+$(R)/study-fast-scale/summary.md: $(PLUS_SCENARIOS) $(VBO)
+	$(call fast_fit_study,1..20,$(FAST_SCALE_FIT))
+
+$(R)/study-fast-scale-heldout/summary.md: $(PLUS_SCENARIOS) $(VBO)
+	$(call fast_fit_study,101..120,$(FAST_SCALE_FIT))
 
 # Issue #17: the uBot in the study, with the failure mixture as a method of
 # its own, alone and under the preset. The truth of a selection is 10 fresh
@@ -299,7 +307,8 @@ STUDIES := $(R)/study-main/summary.md $(R)/study-synthetic/summary.md $(R)/study
     $(R)/study-hartmann-w4/summary.md $(R)/study-plus/summary.md $(R)/study-plus-heldout/summary.md \
     $(R)/study-plus-pendulum/summary.md $(R)/study-plus-pendulum-heldout/summary.md \
     $(R)/study-ubot/summary.md $(R)/study-ubot-heldout/summary.md $(R)/study-ubot-risk/summary.md \
-    $(R)/study-ubot-risk-heldout/summary.md $(R)/study-fast/summary.md $(R)/study-fast-heldout/summary.md
+    $(R)/study-ubot-risk-heldout/summary.md $(R)/study-fast/summary.md $(R)/study-fast-heldout/summary.md \
+    $(R)/study-fast-scale/summary.md $(R)/study-fast-scale-heldout/summary.md
 DOCS_INPUTS := $(R)/study-risk-tune/summary.md $(R)/study-risk-heldout/summary.md $(R)/fig3-risk/done \
     $(STUDIES) $(R)/fig2/grid.csv $(R)/fig4/fig4.png $(R)/fig6/grid.csv $(R)/fig6-seeds/done
 
@@ -317,6 +326,8 @@ define docs_tables
 	$(DOCS) $(1) STUDY.md workers workers $(R)/study-synthetic $(R)/study-hartmann-w4 hartmann3-vbo
 	$(DOCS) $(1) STUDY.md fast-fit pairs $(R)/study-plus $(R)/study-fast "shipped fit" "fast fit" $(FAST_KINDS)
 	$(DOCS) $(1) STUDY.md fast-fit-heldout pairs $(R)/study-plus-heldout $(R)/study-fast-heldout "shipped fit" "fast fit" $(FAST_KINDS)
+	$(DOCS) $(1) STUDY.md fast-scale pairs $(R)/study-plus $(R)/study-fast-scale "shipped fit" "fast fit with the scale" $(FAST_KINDS)
+	$(DOCS) $(1) STUDY.md fast-scale-heldout pairs $(R)/study-plus-heldout $(R)/study-fast-scale-heldout "shipped fit" "fast fit with the scale" $(FAST_KINDS)
 	$(DOCS) $(1) STUDY.md plus-tune plus $(R)/study-plus/summary.md
 	$(DOCS) $(1) STUDY.md plus-heldout plus $(R)/study-plus-heldout/summary.md
 	$(DOCS) $(1) STUDY.md plus-pendulum plus $(R)/study-plus-pendulum/summary.md

@@ -73,9 +73,10 @@ pub(crate) struct FitArgs {
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=i64::from(vbo::surrogate::fit::MAX_EVALS)))]
     screening_evals: Option<u32>,
     /// Let SLSQP see each log λ_i of the VHGP divided by C (0.001 to 1000;
-    /// default 1, the shipped fit): the same bound and optimum, another
-    /// path to it, faster on large data below 1 (a scenario's `[surrogate]
-    /// lambda_scale`).
+    /// default 1, the shipped fit): the same bound, another path to its
+    /// optimum, often faster below 1 but able to stop in a worse basin, so
+    /// compare the bound with a default fit once (a scenario's
+    /// `[surrogate] lambda_scale`).
     #[arg(long, value_name = "C", default_value_t = 1.0, value_parser = lambda_scale)]
     lambda_scale: f64,
 }

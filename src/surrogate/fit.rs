@@ -65,8 +65,9 @@ pub struct FitSettings {
     /// every variable had the same curvature; the Λ block, coupled through
     /// the dense `K_g`, curves far more than the hyperparameters, so a
     /// scale below 1 starts it closer to the truth. The bound, its box and
-    /// its optimum are the same; only SLSQP's path to it changes (issue
-    /// #19; STUDY.md, "The fast fit").
+    /// its optimum are the same; only SLSQP's path to it changes, and a
+    /// shorter path can stop in a worse basin (issue #19; STUDY.md, "A λ
+    /// scale").
     pub lambda_scale: f64,
 }
 
