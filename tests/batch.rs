@@ -17,10 +17,9 @@ fn repo_scenario(name: &str) -> Scenario {
     Scenario::load(&path).expect("scenario")
 }
 
-/// The optimizer of a Fig. 1 run after its `trials` first trials (the
-/// objective's own noise streams, as `vbo run` draws them).
-fn fig1_after(trials: usize, seed: u64) -> (Scenario, Optimizer) {
-    let scenario = repo_scenario("fig1-synthetic-vbo.toml");
+/// `scenario`'s optimizer after its `trials` first trials (the objective's
+/// own noise streams, as `vbo run` draws them).
+fn run_for(scenario: &Scenario, trials: usize, seed: u64) -> Optimizer {
     let mut optimizer = Optimizer::new(scenario.settings().clone(), seed);
     for i in 0..trials {
         let s = optimizer.suggest().expect("suggest");
@@ -30,6 +29,13 @@ fn fig1_after(trials: usize, seed: u64) -> (Scenario, Optimizer) {
             .expect("trial");
         optimizer.observe(&s.theta, trial.cost).expect("observe");
     }
+    optimizer
+}
+
+/// The optimizer of a Fig. 1 run after its `trials` first trials.
+fn fig1_after(trials: usize, seed: u64) -> (Scenario, Optimizer) {
+    let scenario = repo_scenario("fig1-synthetic-vbo.toml");
+    let optimizer = run_for(&scenario, trials, seed);
     (scenario, optimizer)
 }
 
@@ -44,16 +50,7 @@ fn fig1_greedy_after(trials: usize, seed: u64) -> Optimizer {
         "count = 30\nxi = 1.0\nepsilon = 0.0",
     );
     let scenario = Scenario::parse(&text, "greedy.toml").expect("scenario");
-    let mut optimizer = Optimizer::new(scenario.settings().clone(), seed);
-    for i in 0..trials {
-        let s = optimizer.suggest().expect("suggest");
-        let trial = scenario
-            .objective()
-            .evaluate(&s.theta, &mut stream(seed, i, Stream::Trial))
-            .expect("trial");
-        optimizer.observe(&s.theta, trial.cost).expect("observe");
-    }
-    optimizer
+    run_for(&scenario, trials, seed)
 }
 
 #[test]
@@ -348,6 +345,25 @@ fn pending_balls_match_the_lipschitz_formula() {
     }
 }
 
+/// `Π_j φ_j(z)`, `φ_j(z) = d / (d^p + r_j^p)^{1/p}`, `d = ‖z − z_j‖`
+/// (p = SHARPNESS), from the balls alone.
+fn hand_penalty(balls: &[vbo::acquisition::Exclusion], z: &[f64]) -> f64 {
+    balls
+        .iter()
+        .map(|b| {
+            let d = b
+                .centre
+                .iter()
+                .zip(z)
+                .map(|(c, v)| (v - c).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            let p = vbo::acquisition::penalty::SHARPNESS;
+            d / (d.powf(p) + b.radius.powf(p)).powf(1.0 / p)
+        })
+        .product()
+}
+
 /// EI with pending balls is EI times Π_j φ_j, φ_j(z) = d / (d^p + r^p)^{1/p}
 /// (d = ‖z − z_j‖, p = SHARPNESS), computed here from the balls, and its
 /// gradient is the central difference of that product.
@@ -365,47 +381,43 @@ fn the_penalized_ei_is_ei_times_the_hand_computed_penalties() {
     let penalized = Acquisition::new(base, &criterion)
         .expect("acquisition")
         .excluding(balls.clone());
-    let phi = |z: &[f64]| -> f64 {
-        balls
-            .iter()
-            .map(|b| {
-                let d = b
-                    .centre
-                    .iter()
-                    .zip(z)
-                    .map(|(c, v)| (v - c).powi(2))
-                    .sum::<f64>()
-                    .sqrt();
-                let p = vbo::acquisition::penalty::SHARPNESS;
-                d / (d.powf(p) + b.radius.powf(p)).powf(1.0 / p)
-            })
-            .product()
-    };
-    let h = 1e-6;
+    let phi = |z: &[f64]| hand_penalty(&balls, z);
+    let product = |z: &[f64]| plain.score(z).expect("EI") * phi(z);
     for z in [[0.32, 0.61], [0.5, 0.5], [0.69, 0.2], [0.1, 0.9]] {
-        let ei = plain.score(&z).expect("EI");
-        let (value, gradient) = penalized.score_with_gradient(&z).expect("penalized EI");
-        let expected = ei * phi(&z);
         assert!(
-            expected > 0.0 && phi(&z) < 1.0,
+            product(&z) > 0.0 && phi(&z) < 1.0,
             "at {z:?} the penalty bites"
         );
+        let scored = penalized.score_with_gradient(&z).expect("penalized EI");
+        assert_matches_at("EI", z, scored, product);
+    }
+}
+
+/// `(value, gradient)` at `z` against `expected(z)` (to 1e-9 relative) and
+/// its central differences (to 1e-4 relative, or 1e-3 of the value where
+/// the slope is flat).
+fn assert_matches_at(
+    what: &str,
+    z: [f64; 2],
+    (value, gradient): (f64, Vec<f64>),
+    expected: impl Fn(&[f64]) -> f64,
+) {
+    let e = expected(&z);
+    assert!(
+        (value - e).abs() <= 1e-9 * e,
+        "{what} at {z:?}: {value} vs {e}"
+    );
+    let h = 1e-6;
+    for d in 0..2 {
+        let (mut up, mut down) = (z, z);
+        up[d] += h;
+        down[d] -= h;
+        let fd = (expected(&up) - expected(&down)) / (2.0 * h);
         assert!(
-            (value - expected).abs() <= 1e-9 * expected,
-            "at {z:?}: {value} vs {expected}"
+            (gradient[d] - fd).abs() <= 1e-4 * fd.abs().max(1e-3 * value),
+            "{what} ∂/∂z{d} at {z:?}: {} vs {fd}",
+            gradient[d]
         );
-        for d in 0..2 {
-            let (mut up, mut down) = (z, z);
-            up[d] += h;
-            down[d] -= h;
-            let product = |v: &[f64; 2]| plain.score(v).expect("EI") * phi(v);
-            let fd = (product(&up) - product(&down)) / (2.0 * h);
-            assert!(
-                (gradient[d] - fd).abs() <= 1e-4 * fd.abs().max(1e-3 * value),
-                "∂/∂z{d} at {z:?}: {} vs {fd}",
-                gradient[d]
-            );
-        }
     }
 }
 
@@ -419,24 +431,8 @@ fn the_penalized_bounds_are_softplus_times_the_hand_computed_penalties() {
     let model = sloped_2d_model();
     let base = model.surrogate();
     let balls: Vec<Exclusion> = exclusions(base, &[vec![0.3, 0.6], vec![0.7, 0.3]]);
-    let phi = |z: &[f64]| -> f64 {
-        balls
-            .iter()
-            .map(|b| {
-                let d = b
-                    .centre
-                    .iter()
-                    .zip(z)
-                    .map(|(c, v)| (v - c).powi(2))
-                    .sum::<f64>()
-                    .sqrt();
-                let p = vbo::acquisition::penalty::SHARPNESS;
-                d / (d.powf(p) + b.radius.powf(p)).powf(1.0 / p)
-            })
-            .product()
-    };
+    let phi = |z: &[f64]| hand_penalty(&balls, z);
     let softplus = |v: f64| v.exp().ln_1p();
-    let h = 1e-6;
     for criterion in [
         Criterion::Cb { kappa: 1.5 },
         Criterion::Cb { kappa: -1.0 },
@@ -451,24 +447,9 @@ fn the_penalized_bounds_are_softplus_times_the_hand_computed_penalties() {
             .excluding(balls.clone());
         let product = |z: &[f64]| softplus(plain.score(z).expect("bound")) * phi(z);
         for z in [[0.32, 0.61], [0.5, 0.5], [0.69, 0.2], [0.1, 0.9]] {
-            let (value, gradient) = penalized.score_with_gradient(&z).expect("penalized");
-            let expected = product(&z);
             assert!(phi(&z) < 1.0, "at {z:?} the penalty bites");
-            assert!(
-                (value - expected).abs() <= 1e-9 * expected,
-                "{criterion:?} at {z:?}: {value} vs {expected}"
-            );
-            for d in 0..2 {
-                let (mut up, mut down) = (z, z);
-                up[d] += h;
-                down[d] -= h;
-                let fd = (product(&up) - product(&down)) / (2.0 * h);
-                assert!(
-                    (gradient[d] - fd).abs() <= 1e-4 * fd.abs().max(1e-3 * value),
-                    "{criterion:?} ∂/∂z{d} at {z:?}: {} vs {fd}",
-                    gradient[d]
-                );
-            }
+            let scored = penalized.score_with_gradient(&z).expect("penalized");
+            assert_matches_at(&format!("{criterion:?}"), z, scored, product);
         }
     }
 }
@@ -486,16 +467,7 @@ fn four_cb_suggestions_at_a_positive_kappa_spread() {
         [[phases]]\nkind = \"random\"\ncount = 12\n\
         [[phases]]\nkind = \"cb\"\ncount = 8\nkappa = 1.5\n";
     let scenario = Scenario::parse(text, "cb-batch.toml").expect("scenario");
-    let seed = 2;
-    let mut optimizer = Optimizer::new(scenario.settings().clone(), seed);
-    for i in 0..12 {
-        let s = optimizer.suggest().expect("suggest");
-        let trial = scenario
-            .objective()
-            .evaluate(&s.theta, &mut stream(seed, i, Stream::Trial))
-            .expect("trial");
-        optimizer.observe(&s.theta, trial.cost).expect("observe");
-    }
+    let optimizer = run_for(&scenario, 12, 2);
     let batch = optimizer.suggest_batch(&[], 4).expect("batch");
     let again = optimizer.suggest_batch(&[], 4).expect("batch");
     assert_eq!(batch.suggestions, again.suggestions);

@@ -351,89 +351,82 @@ fn the_scenarios_priors_reach_the_fit() {
     }
 }
 
+/// F̂ of a VHGP with `surrogate`'s fit settings (3 restarts) fitted to
+/// 12 random trials of `cost` on [−1, 2], the run's seed 5 and the noise's
+/// seed 8.
+fn bound_of_twelve_trials(surrogate: SurrogateSettings) -> f64 {
+    let settings = OptimizerSettings::builder()
+        .parameter("x", -1.0, 2.0)
+        .surrogate(SurrogateSettings {
+            kind: SurrogateKind::Vhgp,
+            restarts: 3,
+            ..surrogate
+        })
+        .phase(Selection::Random, 12)
+        .build()
+        .expect("valid settings");
+    let mut optimizer = Optimizer::new(settings, 5);
+    let mut noise = ChaCha8Rng::seed_from_u64(8);
+    for _ in 0..12 {
+        let s = optimizer.suggest().expect("suggests");
+        let y = cost(s.theta[0], noise.sample(StandardNormal));
+        optimizer.observe(&s.theta, y).expect("observes");
+    }
+    let model = optimizer.fit().expect("fits");
+    model.vhgp().expect("a vhgp").bound_with_priors()
+}
+
+/// Whether the settings builder refuses `surrogate`.
+fn refused(surrogate: SurrogateSettings) -> bool {
+    OptimizerSettings::builder()
+        .parameter("x", 0.0, 1.0)
+        .surrogate(surrogate)
+        .phase(Selection::Random, 2)
+        .build()
+        .is_err()
+}
+
 /// `screening_evals` reaches the fit: the same trials and seed fitted with
 /// each restart's screening capped at 2 evaluations end at another
 /// optimum than the full screening does.
 #[test]
 fn the_scenarios_screening_cap_reaches_the_fit() {
     let bound = |screening_evals| {
-        let settings = OptimizerSettings::builder()
-            .parameter("x", -1.0, 2.0)
-            .surrogate(SurrogateSettings {
-                kind: SurrogateKind::Vhgp,
-                restarts: 3,
-                screening_evals,
-                ..SurrogateSettings::default()
-            })
-            .phase(Selection::Random, 12)
-            .build()
-            .expect("valid settings");
-        let mut optimizer = Optimizer::new(settings, 5);
-        let mut noise = ChaCha8Rng::seed_from_u64(8);
-        for _ in 0..12 {
-            let s = optimizer.suggest().expect("suggests");
-            let y = cost(s.theta[0], noise.sample(StandardNormal));
-            optimizer.observe(&s.theta, y).expect("observes");
-        }
-        let model = optimizer.fit().expect("fits");
-        model.vhgp().expect("a vhgp").bound_with_priors()
+        bound_of_twelve_trials(SurrogateSettings {
+            screening_evals,
+            ..SurrogateSettings::default()
+        })
     };
     let (full, capped) = (bound(None), bound(Some(2)));
     println!("F̂ screened in full {full:.6}, capped at 2 evaluations {capped:.6}");
     assert_ne!(full, capped);
-    assert!(OptimizerSettings::builder()
-        .parameter("x", 0.0, 1.0)
-        .surrogate(SurrogateSettings {
-            screening_evals: Some(0),
-            ..SurrogateSettings::default()
-        })
-        .phase(Selection::Random, 2)
-        .build()
-        .is_err());
+    assert!(refused(SurrogateSettings {
+        screening_evals: Some(0),
+        ..SurrogateSettings::default()
+    }));
 }
 
 /// `lambda_scale` reaches the fit: the same trials and seed fitted with
 /// SLSQP seeing `log λ_i / 0.1` end on another path, at a bound within a
 /// nat of the unscaled fit's (the optimum is the same problem's); a scale
-/// of 0 is refused by the settings.
+/// of 0, NaN or 10⁴ is refused by the settings.
 #[test]
 fn the_scenarios_lambda_scale_reaches_the_fit() {
     let bound = |lambda_scale| {
-        let settings = OptimizerSettings::builder()
-            .parameter("x", -1.0, 2.0)
-            .surrogate(SurrogateSettings {
-                kind: SurrogateKind::Vhgp,
-                restarts: 3,
-                lambda_scale,
-                ..SurrogateSettings::default()
-            })
-            .phase(Selection::Random, 12)
-            .build()
-            .expect("valid settings");
-        let mut optimizer = Optimizer::new(settings, 5);
-        let mut noise = ChaCha8Rng::seed_from_u64(8);
-        for _ in 0..12 {
-            let s = optimizer.suggest().expect("suggests");
-            let y = cost(s.theta[0], noise.sample(StandardNormal));
-            optimizer.observe(&s.theta, y).expect("observes");
-        }
-        let model = optimizer.fit().expect("fits");
-        model.vhgp().expect("a vhgp").bound_with_priors()
+        bound_of_twelve_trials(SurrogateSettings {
+            lambda_scale,
+            ..SurrogateSettings::default()
+        })
     };
     let (plain, scaled) = (bound(1.0), bound(0.1));
     println!("F̂ unscaled {plain:.6}, with log λ / 0.1 {scaled:.6}");
     assert_ne!(plain, scaled);
     assert!((plain - scaled).abs() < 1.0, "{plain} vs {scaled}");
     for c in [0.0, f64::NAN, 1e4] {
-        assert!(OptimizerSettings::builder()
-            .parameter("x", 0.0, 1.0)
-            .surrogate(SurrogateSettings {
-                lambda_scale: c,
-                ..SurrogateSettings::default()
-            })
-            .phase(Selection::Random, 2)
-            .build()
-            .is_err());
+        assert!(refused(SurrogateSettings {
+            lambda_scale: c,
+            ..SurrogateSettings::default()
+        }));
     }
 }
 
