@@ -31,9 +31,11 @@
 //! as González et al. do for GP-UCB (AISTATS 2016, "Batch Bayesian
 //! optimization via local penalization", section 3): through the softplus
 //! `ln(1 + e^v)`, which is positive and increasing, times the same
-//! penalties, `ln softplus(v / s) + Σ_j ln φ_j`, with `v` in units of `s`,
-//! the training costs' std, so that the transform does not depend on the
-//! cost's units. Outside a batch the bound is maximized as it is.
+//! penalties, `ln softplus(v) + Σ_j ln φ_j`, with `v` the bound of the
+//! standardized costs (the model's own units: the training costs' mean
+//! taken off, in units of their std), so that the transform does not
+//! depend on the cost's units. Outside a batch the bound is maximized as
+//! it is.
 
 use crate::surrogate::Surrogate;
 

@@ -357,10 +357,11 @@ pub fn select_mixture<R: Rng + ?Sized>(
 }
 
 /// A member of a `cb` batch on the mixture beside pending policies: the
-/// maximizer of `ln softplus(CB / s_y) + Σ_j ln φ_j` over `problem` (model
-/// space), the mixture's CB being in cost units and `s_y` the training
-/// costs' std ([`crate::acquisition::penalty`]), from the best-scoring
-/// trials and `restarts` random starts.
+/// maximizer of `ln softplus((CB + m_y) / s_y) + Σ_j ln φ_j` over `problem`
+/// (model space), the mixture's CB being in cost units and `m_y`, `s_y`
+/// the training costs' mean and std, so that the softplus sees the CB of
+/// standardized costs as on a VHGP ([`crate::acquisition::penalty`]), from
+/// the best-scoring trials and `restarts` random starts.
 pub fn maximize_cb_excluding<R: Rng + ?Sized>(
     mixture: &Mixture,
     kappa: f64,
@@ -370,10 +371,10 @@ pub fn maximize_cb_excluding<R: Rng + ?Sized>(
     rng: &mut R,
 ) -> Result<Vec<f64>, AcquisitionError> {
     check_kappa(kappa, "the failure mixture's CB")?;
-    let scale = mixture.model.output_transform().std;
+    let out = mixture.model.output_transform();
     let (z, _) = improvement::maximize_ln(mixture, problem, restarts, rng, |z, g| {
-        let v = cb(mixture, kappa, z, g);
-        penalized_bound(exclusions, v, scale, z, g)
+        let v = cb(mixture, kappa, z, g) + out.mean;
+        penalized_bound(exclusions, v, out.std, z, g)
     })?;
     Ok(z)
 }
