@@ -353,8 +353,6 @@ impl Vhgp {
     }
 }
 
-/// The start from a homoscedastic GP: its k_f, μ₀ = log σ_n², λ = ½ (so
-/// μ = μ₀1), a small σ_g² and ℓ_g = ℓ_f, clamped into the box.
 /// The variables SLSQP works in ([`FitSettings::lambda_scale`]):
 /// `u_i = log λ_i / c` on the Λ block, the hyperparameters as they are. At
 /// `c = 1` every map is the identity, bit for bit.
@@ -404,6 +402,8 @@ impl SolverScale {
     }
 }
 
+/// The start from a homoscedastic GP: its k_f, μ₀ = log σ_n², λ = ½ (so
+/// μ = μ₀1), a small σ_g² and ℓ_g = ℓ_f, clamped into the box.
 fn gp_start(layout: Layout, gp: &Gp, boxes: &[(f64, f64)]) -> Vec<f64> {
     let kf = gp.kernel();
     let kg = SquaredExponential::new((-2.0_f64).exp(), kf.lengthscales().to_vec());
