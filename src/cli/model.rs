@@ -1,5 +1,6 @@
 //! Models without a run: `vbo fit` (data to model.json), `vbo predict`, `vbo select` (eq. 19 on a saved model).
 
+use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use anyhow::Context;
@@ -130,6 +131,18 @@ pub(crate) fn fit(args: FitArgs) -> anyhow::Result<()> {
         ..FitSettings::default()
     };
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
+    // A fit of hundreds of trials runs for minutes: on a terminal, show
+    // that it is alive and for how long.
+    let spinner = std::io::stderr().is_terminal().then(|| {
+        let spinner = indicatif::ProgressBar::new_spinner();
+        spinner.set_style(
+            indicatif::ProgressStyle::with_template("{spinner} {msg} [{elapsed}]")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_spinner()),
+        );
+        spinner.set_message("maximizing the bound");
+        spinner.enable_steady_tick(std::time::Duration::from_millis(250));
+        spinner
+    });
     let model = match &trials.failed {
         Some(failed) => Model::fit_with_failures(
             None,
@@ -154,7 +167,11 @@ pub(crate) fn fit(args: FitArgs) -> anyhow::Result<()> {
             &mut rng,
         ),
     }
-    .with_context(|| format!("fitting {}", args.data.display()))?;
+    .with_context(|| format!("fitting {}", args.data.display()));
+    if let Some(spinner) = spinner {
+        spinner.finish_and_clear();
+    }
+    let model = model?;
     model.save(&args.out)?;
     summarize(&model);
     Ok(())
