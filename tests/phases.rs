@@ -321,25 +321,15 @@ fn epsilon_random_ei_is_random_at_rate_epsilon() {
 #[test]
 fn the_scenarios_priors_reach_the_fit() {
     for (choice, none) in [(PriorChoice::Default, false), (PriorChoice::None, true)] {
-        let settings = OptimizerSettings::builder()
-            .parameter("x", -1.0, 2.0)
-            .surrogate(SurrogateSettings {
+        let model = fitted_to_random_trials(
+            SurrogateSettings {
                 kind: SurrogateKind::Vhgp,
                 restarts: 2,
                 priors: choice,
                 ..SurrogateSettings::default()
-            })
-            .phase(Selection::Random, 6)
-            .build()
-            .expect("valid settings");
-        let mut optimizer = Optimizer::new(settings, 5);
-        let mut noise = ChaCha8Rng::seed_from_u64(8);
-        for _ in 0..6 {
-            let s = optimizer.suggest().expect("suggests");
-            let y = cost(s.theta[0], noise.sample(StandardNormal));
-            optimizer.observe(&s.theta, y).expect("observes");
-        }
-        let model = optimizer.fit().expect("fits");
+            },
+            6,
+        );
         let vhgp = model.vhgp().expect("a vhgp");
         assert_eq!(
             *vhgp.priors() == vbo::surrogate::prior::Priors::None,
@@ -351,28 +341,36 @@ fn the_scenarios_priors_reach_the_fit() {
     }
 }
 
-/// F̂ of a VHGP with `surrogate`'s fit settings (3 restarts) fitted to
-/// 12 random trials of `cost` on [−1, 2], the run's seed 5 and the noise's
-/// seed 8.
-fn bound_of_twelve_trials(surrogate: SurrogateSettings) -> f64 {
+/// The model fitted with `surrogate` to `trials` random trials of `cost`
+/// on [−1, 2], the run's seed 5 and the noise's seed 8.
+fn fitted_to_random_trials(surrogate: SurrogateSettings, trials: usize) -> vbo::Model {
     let settings = OptimizerSettings::builder()
         .parameter("x", -1.0, 2.0)
-        .surrogate(SurrogateSettings {
-            kind: SurrogateKind::Vhgp,
-            restarts: 3,
-            ..surrogate
-        })
-        .phase(Selection::Random, 12)
+        .surrogate(surrogate)
+        .phase(Selection::Random, trials)
         .build()
         .expect("valid settings");
     let mut optimizer = Optimizer::new(settings, 5);
     let mut noise = ChaCha8Rng::seed_from_u64(8);
-    for _ in 0..12 {
+    for _ in 0..trials {
         let s = optimizer.suggest().expect("suggests");
         let y = cost(s.theta[0], noise.sample(StandardNormal));
         optimizer.observe(&s.theta, y).expect("observes");
     }
-    let model = optimizer.fit().expect("fits");
+    optimizer.fit().expect("fits")
+}
+
+/// F̂ of a VHGP with `surrogate`'s fit settings (3 restarts) fitted to
+/// 12 random trials.
+fn bound_of_twelve_trials(surrogate: SurrogateSettings) -> f64 {
+    let model = fitted_to_random_trials(
+        SurrogateSettings {
+            kind: SurrogateKind::Vhgp,
+            restarts: 3,
+            ..surrogate
+        },
+        12,
+    );
     model.vhgp().expect("a vhgp").bound_with_priors()
 }
 
